@@ -1,0 +1,39 @@
+# Two commands do everything on a fresh machine: `make demo` and `make test`.
+PY ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: setup build-c demo test lint bench clean
+
+setup: $(STAMP)
+
+# torch is pinned and installed first, on its own, so that no dependency can pull a CUDA build.
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet torch==2.13.0
+	$(BIN)/pip install --quiet -e '.[dev]'
+	$(MAKE) --no-print-directory -s build-c
+	touch $(STAMP)
+
+# Compile the committed CasADi-generated C into a shared library (skipped quietly with no compiler).
+build-c:
+	-$(BIN)/python -m controllers.build
+
+demo: $(STAMP)
+	$(BIN)/huauv demo
+
+test: $(STAMP)
+	$(BIN)/python -m pytest
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+
+bench: $(STAMP)
+	$(BIN)/huauv bench sim --json
+	$(BIN)/huauv bench controller --json
+	$(BIN)/huauv bench ekf --json
+
+clean:
+	rm -rf $(VENV) build *.egg-info

@@ -1,0 +1,1 @@
+"""huauv_stack."""
