@@ -77,7 +77,10 @@ class VehicleParams:
     """The HUAUV. Units in the names; body frame FLU; rotor i at angle rotor_angles_deg[i]."""
 
     mass_kg: float = 1.93  # authors
-    inertia_kgm2: tuple[float, float, float] = (0.0347563, 0.0458929, 0.0977)  # authors
+    # Authors: diag(0.0347563, 0.0458929, 0.0977). That Izz breaks the triangle inequality
+    # (Ixx + Iyy = 0.0806 < Izz), which no rigid body satisfies and MuJoCo rejects; we use the
+    # planar-body limit Izz = Ixx + Iyy, the closest physical value for this flat hull.
+    inertia_kgm2: tuple[float, float, float] = (0.0347563, 0.0458929, 0.0806492)
     hull_size_m: tuple[float, float, float] = (0.47, 0.47, 0.09)  # authors (bounding box)
     arm_length_m: float = 0.27895  # authors
     # X configuration: front-right, back-left, front-left, back-right (RotorS firefly order is

@@ -1,6 +1,7 @@
 """Sensor noise and rate profiles, one source for the sim's sensors and the EKF's defaults.
 
-Each value states its source. Rates must divide the physics rate (500 Hz) evenly; the sim checks.
+Each value states its source. Rates must divide the control rate (100 Hz by default) evenly;
+the sim checks and names the sensor when one does not.
 """
 
 from __future__ import annotations
@@ -17,7 +18,9 @@ class ImuNoise:
     accel_noise_density_mps2rthz: float = 0.004
     accel_bias_random_walk_mps3rthz: float = 0.006
     accel_turn_on_bias_sigma_mps2: float = 0.1960
-    rate_hz: float = 250.0  # 4 ms: a whole multiple of the 2 ms physics step
+    # Delivered at the control rate (100 Hz by default), as PX4's EKF2 downsamples its IMU to
+    # 100 Hz for prediction; must divide the control rate.
+    rate_hz: float = 100.0
 
 
 @dataclass(frozen=True)

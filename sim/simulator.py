@@ -1,0 +1,249 @@
+"""The HUAUV simulator: MuJoCo rigid-body physics at 500 Hz plus the medium forces of
+sim.medium, applied each control tick (zero-order hold over the physics sub-steps).
+
+One control tick: read the state -> call the inner-loop hook (a controller returning rotor
+speed commands) -> motor lag and per-rotor medium -> thrust to the actuators, buoyancy, drag and
+wind to xfrc_applied, added mass to the armature -> mj_step(nstep = physics steps per tick) ->
+sample the navigation sensors that are due.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from controllers.params import DEFAULT_VEHICLE, RHO_AIR_KGPM3, VehicleParams
+from controllers.types import RotorCommand, VehicleState
+from sim import medium
+from sim.measurements import Measurement
+from sim.model import PHYSICS_DT_S, build_model
+from sim.nav_sensors import NavSensors
+from sim.noise import NoiseProfile, profile
+from sim.scenario import Scenario
+from sim.sensors import RangeSensors, reduce_to_obs
+
+Controller = Callable[[VehicleState, float], RotorCommand]
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    control_hz: float = 100.0  # inner loop and medium-force rate; must divide 500 Hz
+    wind: bool = False  # OU gusts in air
+    wind_mean_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    wind_sigma_mps: float = 0.5  # stationary std of each gust component
+    wind_tau_s: float = 2.0  # gust correlation time
+    current_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)  # steady water current, world
+    noise: str | NoiseProfile = "tank"
+    nav_sensors: bool = True  # IMU, positioning, USBL, depth, baro messages
+    sensor_noise: bool = True  # False: ranges exact (for analytic checks)
+    params: VehicleParams = field(default=DEFAULT_VEHICLE)
+
+    def physics_steps_per_tick(self) -> int:
+        k = 1.0 / (self.control_hz * PHYSICS_DT_S)
+        if self.control_hz <= 0 or abs(k - round(k)) > 1e-9:
+            raise ValueError(
+                f"control_hz={self.control_hz}: the control period must be a whole multiple of "
+                f"the {PHYSICS_DT_S * 1e3:.0f} ms physics step (e.g. 50, 100, 125, 250, 500 Hz)"
+            )
+        return int(round(k))
+
+
+class Simulator:
+    def __init__(self, scenario: Scenario, config: SimConfig = SimConfig(), seed: int = 0):
+        self.scenario = scenario
+        self.config = config
+        self.p = config.params
+        self.n_sub = config.physics_steps_per_tick()
+        self.dt_ctrl_s = self.n_sub * PHYSICS_DT_S
+        self.m = build_model(scenario, self.p)
+        self.d = mujoco.MjData(self.m)
+        self.body_id = self.m.body("huauv").id
+        self.water_z = scenario.tank.water_z
+        noise = profile(config.noise) if isinstance(config.noise, str) else config.noise
+        self.noise = noise
+        rn = noise.ranges
+        if not config.sensor_noise:
+            rn = type(rn)(lidar_sigma_m=0.0, sonar_speckle=0.0, surface_dropout_prob=0.0,
+                          lidar_max_range_m=rn.lidar_max_range_m, sonar_max_range_m=rn.sonar_max_range_m,
+                          surface_band_m=rn.surface_band_m)
+        self.ranges = RangeSensors(self.m, rn, self.body_id, self.water_z)
+        self._grid = medium.hull_grid(self.p)
+        self._rotor_pos_b = np.array(self.p.rotor_positions_m()).T  # (3, 4)
+        self._kf_air = self.p.thrust_coeff_air_nps2
+        self._rot = np.zeros(9)
+        self._controller: Controller | None = None
+        self._frozen: np.ndarray | None = None
+        self.seed(seed)
+        self.reset()
+
+    # -- lifecycle -----------------------------------------------------------------------
+    def seed(self, seed: int) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def reset(
+        self,
+        position_m=(0.0, 0.0, 1.0),
+        yaw_rad: float = 0.0,
+        velocity_mps=(0.0, 0.0, 0.0),
+        rotor_speed_radps: float | None = None,
+    ) -> None:
+        mujoco.mj_resetData(self.m, self.d)
+        self.d.qpos[0:3] = position_m
+        self.d.qpos[3:7] = (math.cos(yaw_rad / 2), 0.0, 0.0, math.sin(yaw_rad / 2))
+        self.d.qvel[0:3] = velocity_mps
+        mujoco.mj_forward(self.m, self.d)
+        in_air = position_m[2] > self.water_z + self.p.hull_size_m[2]
+        if rotor_speed_radps is None:
+            rotor_speed_radps = self.p.hover_rotor_speed_air_radps() if in_air else 0.0
+        self.rotor_speed_radps = np.full(4, float(rotor_speed_radps))
+        self.rotor_cmd_radps = self.rotor_speed_radps.copy()
+        self.tick = 0
+        c = self.config
+        self.wind = medium.OrnsteinUhlenbeck.create(c.wind_mean_mps, c.wind_sigma_mps, c.wind_tau_s)
+        self.current = np.asarray(c.current_mps, dtype=float)
+        self.nav = NavSensors(self.noise, c.control_hz, self.water_z, self.rng) if c.nav_sensors else None
+        self.measurements: list[Measurement] = []
+        self.thrust_n = np.zeros(4)
+        self.buoyancy_n = np.zeros(3)
+        self.submerged_fraction = 0.0
+        self.rotor_water = np.zeros(4)
+        self._frozen = None
+        self._update_medium()
+
+    @property
+    def time_s(self) -> float:
+        return float(self.d.time)
+
+    def set_controller(self, controller: Controller | None) -> None:
+        """The inner-loop hook, called every control tick with the true state and time."""
+        self._controller = controller
+
+    def set_rotor_command(self, rotor_speed_radps) -> None:
+        """Direct rotor speed commands (rad/s, signed); held until changed."""
+        self.rotor_cmd_radps = np.asarray(rotor_speed_radps, dtype=float).copy()
+
+    def freeze(self, on: bool = True) -> None:
+        """Hold the vehicle at its current pose (the spawn hold before arming in SITL)."""
+        self._frozen = self.d.qpos.copy() if on else None
+
+    # -- stepping ------------------------------------------------------------------------
+    def step(self, duration_s: float) -> None:
+        n = duration_s / self.dt_ctrl_s
+        if n < 0.5 or abs(n - round(n)) > 1e-6:
+            raise ValueError(
+                f"step duration {duration_s} s must be a whole number of control periods "
+                f"({self.dt_ctrl_s} s)"
+            )
+        for _ in range(int(round(n))):
+            self._tick()
+
+    def _tick(self) -> None:
+        d = self.d
+        if self._controller is not None:
+            cmd = self._controller(self.state(), float(d.time))
+            self.rotor_cmd_radps = np.asarray(cmd.rotor_speed_radps, dtype=float)
+        self._apply_rotors()
+        mujoco.mj_step(self.m, d, nstep=self.n_sub)
+        if self._frozen is not None:
+            d.qpos[:] = self._frozen
+            d.qvel[:] = 0.0
+            d.qacc[:] = 0.0
+            mujoco.mj_kinematics(self.m, d)
+        self.tick += 1
+        self._update_medium()
+        if self.nav is not None:
+            self.measurements.extend(
+                self.nav.sample(self.tick, float(d.time), d.qpos[0:3], d.qpos[3:7],
+                                self._rot.reshape(3, 3), d.qvel[3:6], d.qacc[0:3])
+            )
+
+    def _apply_rotors(self) -> None:
+        p = self.p
+        rho = medium.rotor_density(self.rotor_water)
+        lo, hi = medium.rotor_speed_limits(p, rho)
+        w_cmd = np.clip(self.rotor_cmd_radps, lo, hi)
+        # Water loads a fast air-speed rotor so hard that it slows within a few ms: its speed
+        # is held inside the limit of the medium it is in.
+        w0 = np.clip(self.rotor_speed_radps, lo, hi)
+        self.rotor_speed_radps, mean_w2 = medium.motor_step(p, w0, w_cmd, self.dt_ctrl_s)
+        self.thrust_n = self._kf_air * (rho / RHO_AIR_KGPM3) * mean_w2
+        self.d.ctrl[:] = self.thrust_n
+
+    def _update_medium(self) -> None:
+        """Medium state and forces for the coming tick, from the current pose and velocity."""
+        d, p = self.d, self.p
+        pos = d.qpos[0:3]
+        mujoco.mju_quat2Mat(self._rot, d.qpos[3:7])
+        R = self._rot.reshape(3, 3)
+        frac, centroid = medium.submersion(self._grid, pos, R, self.water_z)
+        self.submerged_fraction = frac
+        hub_z = pos[2] + R[2] @ self._rotor_pos_b
+        self.rotor_water = medium.rotor_water_fraction(hub_z, self.water_z)
+        wind = self.wind.step(self.dt_ctrl_s, self.rng) if self.config.wind else self.wind.mean
+        fb, tb = medium.buoyancy_wrench(p, frac, centroid, pos, R)
+        fd, td = medium.drag_wrench(p, frac, R, d.qvel[0:3], d.qvel[3:6], wind, self.current)
+        self.buoyancy_n = fb
+        d.xfrc_applied[self.body_id, 0:3] = fb + fd
+        d.xfrc_applied[self.body_id, 3:6] = tb + td
+        self.m.dof_armature[0:3] = frac * np.asarray(p.added_mass_kg)
+        self.m.dof_armature[3:6] = frac * np.asarray(p.added_inertia_kgm2)
+
+    # -- reading -------------------------------------------------------------------------
+    def state(self) -> VehicleState:
+        d = self.d
+        return VehicleState(
+            position_m=d.qpos[0:3].copy(),
+            velocity_mps=d.qvel[0:3].copy(),
+            quat_wxyz=d.qpos[3:7].copy(),
+            angular_velocity_radps=d.qvel[3:6].copy(),
+            submerged_fraction=self.submerged_fraction,
+            rotor_in_water=tuple(bool(w > 0.5) for w in self.rotor_water),  # type: ignore[arg-type]
+        )
+
+    def rotation(self) -> np.ndarray:
+        """Body-to-world rotation matrix of the current pose."""
+        return self._rot.reshape(3, 3).copy()
+
+    def in_contact(self) -> bool:
+        return self.d.ncon > 0
+
+    def out_of_tank(self) -> bool:
+        t = self.scenario.tank
+        hx, hy = t.half_xy
+        x, y, z = self.d.qpos[0:3]
+        return abs(x) > hx or abs(y) > hy or z < t.floor_z or z > t.top_z
+
+    def underwater(self) -> bool:
+        return self.submerged_fraction >= 0.5
+
+    def drain_measurements(self) -> list[Measurement]:
+        out, self.measurements = self.measurements, []
+        return out
+
+    def lidar_scan(self, full: bool = True) -> np.ndarray:
+        mujoco.mj_kinematics(self.m, self.d)
+        return self.ranges.lidar(self.d, self.rng, full)
+
+    def sonar_scan(self, full: bool = True, image: bool = False):
+        mujoco.mj_kinematics(self.m, self.d)
+        return self.ranges.sonar(self.d, self.rng, full, image)
+
+    def obs_ranges(self) -> tuple[np.ndarray, str]:
+        """The observation's 20 ranges (m): LIDAR in air, sonar underwater, by where the vehicle
+        centre is. No return reads the LIDAR's max range (10 m) for both."""
+        max_r = self.noise.ranges.lidar_max_range_m
+        if self.d.qpos[2] >= self.water_z:
+            return reduce_to_obs(self.lidar_scan(full=False), max_r), "lidar"
+        return reduce_to_obs(self.sonar_scan(full=False), max_r), "sonar"
+
+    def check_warnings(self) -> dict[str, int]:
+        """MuJoCo warnings raised so far (name -> count), empty when clean."""
+        return {
+            mujoco.mjtWarning(i).name: int(w.number)
+            for i, w in enumerate(self.d.warning)
+            if w.number > 0
+        }
