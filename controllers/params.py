@@ -88,7 +88,10 @@ class VehicleParams:
     rotor_angles_deg: tuple[float, float, float, float] = (-45.0, 135.0, 45.0, -135.0)
     # +1: rotor turns counter-clockwise seen from above (reaction torque on the body is -z).
     rotor_spin: tuple[int, int, int, int] = (1, 1, -1, -1)
-    rotor_height_m: float = 0.045  # rotors on the top face of the hull
+    # Rotor hubs on the hull mid-plane (ducted props inside the 9 cm hull). With hubs on the top
+    # face, a positively buoyant vehicle floats with its rotors above the waterline and can
+    # never push itself under: a real design constraint, not a tuning choice.
+    rotor_height_m: float = 0.0
     thrust_coeff_air_nps2: float = 8.54858e-6  # k_f in air, N/(rad/s)^2, authors
     moment_constant_m: float = 0.016  # reaction torque / thrust, authors (same in both media)
     max_rotor_speed_air_radps: float = 1838.0  # authors

@@ -22,8 +22,6 @@ import numpy as np
 
 from controllers.params import RHO_AIR_KGPM3, RHO_WATER_KGPM3, VehicleParams
 
-# Rotor discs are about 0.08 m across: a rotor's medium blends over its own radius.
-ROTOR_BLEND_HALF_WIDTH_M = 0.04
 HULL_GRID = (4, 4, 6)  # sample cells of the hull volume for the submerged fraction
 
 
@@ -98,8 +96,14 @@ def drag_wrench(
 
 
 def rotor_water_fraction(hub_z_w: np.ndarray, water_z: float) -> np.ndarray:
-    """How much of each rotor disc is in water, 0 (air) to 1, blended over the disc radius."""
-    return np.clip((water_z - hub_z_w) / (2 * ROTOR_BLEND_HALF_WIDTH_M) + 0.5, 0.0, 1.0)
+    """1 for a rotor whose hub is under the surface, else 0.
+
+    The switch is sharp at the hub, evaluated once per control tick, so the controller (which
+    sees rotor_in_water at the start of the tick) and the physics always agree on each rotor's
+    medium. A blend over the disc would put the rotor at a density the controller cannot know,
+    and a prop at air speed in half-density "water" saturates at full thrust for a tick.
+    """
+    return (hub_z_w < water_z).astype(float)
 
 
 def rotor_density(water_fraction: np.ndarray) -> np.ndarray:
@@ -114,12 +118,16 @@ def rotor_speed_limits(p: VehicleParams, rho: np.ndarray) -> tuple[np.ndarray, n
 
 
 def motor_step(
-    p: VehicleParams, w0: np.ndarray, w_cmd: np.ndarray, dt_s: float
+    p: VehicleParams, w0: np.ndarray, w_cmd: np.ndarray, dt_s: float, spin_down_scale=1.0
 ) -> tuple[np.ndarray, np.ndarray]:
     """Exact first-order motor response over dt (tau_up when speeding up in magnitude, tau_down
-    when slowing). Returns the end speed and the interval mean of w|w| (what thrust sees)."""
+    when slowing). Returns the end speed and the interval mean of w|w| (what thrust sees).
+
+    Spin-down is driven by the fluid's load torque on the prop, which scales with density, so
+    tau_down is scaled by spin_down_scale = sqrt(rho_air / rho) per rotor (29x faster in water).
+    """
     speeding_up = np.abs(w_cmd) > np.abs(w0)
-    tau = np.where(speeding_up, p.motor_tau_up_s, p.motor_tau_down_s)
+    tau = np.where(speeding_up, p.motor_tau_up_s, p.motor_tau_down_s * spin_down_scale)
     e1 = np.exp(-dt_s / tau)
     a = w0 - w_cmd
     w1 = w_cmd + a * e1

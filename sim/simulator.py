@@ -102,6 +102,7 @@ class Simulator:
         self.rotor_speed_radps = np.full(4, float(rotor_speed_radps))
         self.rotor_cmd_radps = self.rotor_speed_radps.copy()
         self.tick = 0
+        self.contact_seen = False  # any contact since the caller last cleared it
         c = self.config
         self.wind = medium.OrnsteinUhlenbeck.create(c.wind_mean_mps, c.wind_sigma_mps, c.wind_tau_s)
         self.current = np.asarray(c.current_mps, dtype=float)
@@ -148,6 +149,8 @@ class Simulator:
             self.rotor_cmd_radps = np.asarray(cmd.rotor_speed_radps, dtype=float)
         self._apply_rotors()
         mujoco.mj_step(self.m, d, nstep=self.n_sub)
+        if d.ncon:
+            self.contact_seen = True
         if self._frozen is not None:
             d.qpos[:] = self._frozen
             d.qvel[:] = 0.0
@@ -169,7 +172,9 @@ class Simulator:
         # Water loads a fast air-speed rotor so hard that it slows within a few ms: its speed
         # is held inside the limit of the medium it is in.
         w0 = np.clip(self.rotor_speed_radps, lo, hi)
-        self.rotor_speed_radps, mean_w2 = medium.motor_step(p, w0, w_cmd, self.dt_ctrl_s)
+        self.rotor_speed_radps, mean_w2 = medium.motor_step(
+            p, w0, w_cmd, self.dt_ctrl_s, np.sqrt(RHO_AIR_KGPM3 / rho)
+        )
         self.thrust_n = self._kf_air * (rho / RHO_AIR_KGPM3) * mean_w2
         self.d.ctrl[:] = self.thrust_n
 

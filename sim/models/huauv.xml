@@ -11,10 +11,10 @@
       <site name="lidar" pos="0 0 0.075" size="0.015"/>
       <site name="sonar" pos="0.245 0 -0.035" size="0.015"/>
       <site name="cob" pos="0 0 0.02" size="0.01"/>
-      <site name="rotor0" pos="0.197247437 -0.197247437 0.045" type="cylinder" size="0.04 0.004" rgba="0.9 0.2 0.2 1"/>
-      <site name="rotor1" pos="-0.197247437 0.197247437 0.045" type="cylinder" size="0.04 0.004" rgba="0.9 0.2 0.2 1"/>
-      <site name="rotor2" pos="0.197247437 0.197247437 0.045" type="cylinder" size="0.04 0.004" rgba="0.2 0.2 0.9 1"/>
-      <site name="rotor3" pos="-0.197247437 -0.197247437 0.045" type="cylinder" size="0.04 0.004" rgba="0.2 0.2 0.9 1"/>
+      <site name="rotor0" pos="0.197247437 -0.197247437 0" type="cylinder" size="0.04 0.004" rgba="0.9 0.2 0.2 1"/>
+      <site name="rotor1" pos="-0.197247437 0.197247437 0" type="cylinder" size="0.04 0.004" rgba="0.9 0.2 0.2 1"/>
+      <site name="rotor2" pos="0.197247437 0.197247437 0" type="cylinder" size="0.04 0.004" rgba="0.2 0.2 0.9 1"/>
+      <site name="rotor3" pos="-0.197247437 -0.197247437 0" type="cylinder" size="0.04 0.004" rgba="0.2 0.2 0.9 1"/>
     </body>
   </worldbody>
   <actuator>

@@ -1,0 +1,131 @@
+"""Behaviour-based algorithm (BBA): the paper's classical baseline and our fallback navigator.
+
+Written from the paper's description (the authors did not publish theirs; it adapts Marino et
+al. 2016's minimalistic behaviour-based UAV navigation to a hybrid vehicle):
+- go to goal: align the heading with the target bearing and go forward;
+- avoid: when the corridor toward the goal (2 x `corridor_half_m` wide, `clear_m` long) holds a
+  range return, follow the obstacle's contour, keeping it on one side at about `follow_m`, until
+  the way to the goal is clear;
+- medium change: change altitude or depth toward the target's. When the target is in the other
+  medium, the horizontal leg is flown in air (the 270 deg LIDAR sees more than the 90 deg sonar)
+  and the surface is crossed vertically: a vehicle in water first climbs out, a vehicle in air
+  first flies to above the target and then descends.
+It reads only what the learned policies read (the 26-d observation) plus what any vehicle knows
+about itself: which range sensor is live and its altitude above the water surface (barometer or
+depth sensor). Thresholds are parameters.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim import observation as ob
+from sim.sensors import beam_angles_rad
+
+
+@dataclass(frozen=True)
+class NavContext:
+    """Facts about the vehicle itself that the BBA uses beyond the observation."""
+
+    range_sensor: str  # "lidar" (in air) or "sonar" (underwater)
+    altitude_m: float  # height of the vehicle above the water surface (negative: depth)
+
+
+@dataclass(frozen=True)
+class BbaParams:
+    follow_m: float = 1.0  # distance kept from the contour while following it; also the look-ahead
+    clear_m: float = 1.8  # the way to the goal counts as clear when this much of it is free
+    corridor_half_m: float = 0.65  # half width of the swept corridor (0.5 m collision range + margin)
+    yaw_gain: float = 1.0  # yaw change per step = gain x heading error (clipped to 0.25 rad)
+    vertical_gain: float = 0.8  # vertical speed = gain x altitude error (clipped to 0.25 m/s)
+    align_deg: float = 25.0  # go forward only when the heading error is below this
+    over_target_m: float = 0.25  # horizontal distance that counts as "above the target"
+    surface_margin_m: float = 0.4  # climb this far above the surface before flying on
+
+
+class BBA:
+    """Stateful (it remembers the contour it follows); `act` returns policy units in [-1, 1]."""
+
+    name = "bba"
+
+    def __init__(self, params: BbaParams = BbaParams()):
+        self.p = params
+        self._angles = {k: beam_angles_rad(k) for k in ("lidar", "sonar")}
+        self.reset()
+
+    def reset(self) -> None:
+        self.following = 0  # 0: go to goal; +1: contour on the left; -1: on the right
+
+    def act(self, obs: np.ndarray, context: NavContext | None = None) -> np.ndarray:
+        p = self.p
+        ranges = np.asarray(obs[: ob.N_RANGES], float)
+        dist, heading_err, elev = (float(v) for v in obs[23:26])
+        sensor = context.range_sensor if context else "lidar"
+        alt = context.altitude_m if context else 1.0
+        horiz = dist * math.cos(elev)
+        dz = dist * math.sin(elev)
+        target_alt = alt + dz
+        crossing = (alt >= 0.0) != (target_alt >= 0.0)
+
+        vertical = float(np.clip(p.vertical_gain * dz, -ob.MAX_VERTICAL_MPS, ob.MAX_VERTICAL_MPS))
+        move_horizontally = True
+        if crossing and alt < 0.0:
+            # in water, target in air: climb out vertically first
+            vertical = ob.MAX_VERTICAL_MPS
+            move_horizontally = False
+        elif crossing and alt >= 0.0:
+            if horiz > p.over_target_m:
+                vertical = float(np.clip(p.vertical_gain * (max(alt, p.surface_margin_m) - alt), -0.25, 0.25))
+            else:
+                move_horizontally = False  # above the target: straight down through the surface
+        elif alt >= 0.0 and alt < p.surface_margin_m and target_alt >= 0.0 and horiz > p.over_target_m:
+            vertical = max(vertical, 0.15)  # just out of the water: gain height before moving on
+
+        forward, yaw_change = 0.0, float(np.clip(p.yaw_gain * heading_err, -0.25, 0.25))
+        if move_horizontally and horiz > 0.05:
+            forward, yaw_change = self._horizontal(ranges, self._angles[sensor], heading_err, horiz)
+        else:
+            self.following = 0
+        cmd = ob.VelocityCommand(forward_mps=forward, vertical_mps=vertical, yaw_change_rad=yaw_change)
+        return ob.unscale_command(cmd).astype(np.float32)
+
+    def _horizontal(self, r: np.ndarray, ang: np.ndarray, heading_err: float, horiz: float):
+        """Steer for the goal; when its corridor is blocked, follow the contour: take the free
+        direction nearest the goal on the side chosen when the obstacle was met."""
+        p = self.p
+        goal_clear = _corridor_clear(r, ang, heading_err, min(p.clear_m, horiz + 0.3), p.corridor_half_m)
+        if goal_clear:
+            self.following = 0
+            direction = heading_err
+        else:
+            lo, hi = float(ang[0]), float(ang[-1])
+            cands = np.radians(np.arange(-180.0, 180.0, 5.0))
+            cands = cands[(cands >= lo) & (cands <= hi)]
+            free = np.array([_corridor_clear(r, ang, c, p.follow_m + 0.3, p.corridor_half_m) for c in cands])
+            dev = np.array([_wrap(c - heading_err) for c in cands])
+            if self.following == 0 and free.any():
+                self.following = 1 if dev[free][np.argmin(np.abs(dev[free]))] > 0 else -1
+            side_ok = free & ((dev * self.following) >= 0)
+            if side_ok.any():
+                direction = float(cands[side_ok][np.argmin(np.abs(dev[side_ok]))])
+            else:  # nothing free on our side within the field of view: turn that way in place
+                return 0.0, 0.25 * (self.following or 1)
+        yaw = float(np.clip(p.yaw_gain * direction, -0.25, 0.25))
+        ahead_clear = _corridor_clear(r, ang, 0.0, p.follow_m, p.corridor_half_m)
+        aligned = abs(direction) < math.radians(p.align_deg)
+        return (ob.MAX_FORWARD_MPS if aligned and ahead_clear else 0.0), yaw
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def _corridor_clear(r: np.ndarray, ang: np.ndarray, direction: float, length: float, half_width: float) -> bool:
+    """No range return inside the rectangle of `length` x 2 `half_width` along `direction`."""
+    rel = ang - direction
+    along = r * np.cos(rel)
+    lateral = np.abs(r * np.sin(rel))
+    return not bool(np.any((along > 0.0) & (along < length) & (lateral < half_width)))

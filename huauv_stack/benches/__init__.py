@@ -1,0 +1,1 @@
+"""Benchmarks behind `huauv bench NAME`: each module has run(**options) -> dict of figures."""
