@@ -1,0 +1,304 @@
+"""The geometric controller as a PX4-style pure class: validated inputs in, rotor speeds and a
+status with a validity flag out. The control law itself is the CasADi derivation in
+controllers.derivation, run as generated C (controllers.native) or as the casadi.Function.
+
+    ctrl = GeometricController()
+    cmd, status = ctrl.update(state, VelocitySetpoint(np.array([0.25, 0.0, 0.0])), 0.01)
+    if not status.valid: ...  # status.reason says why; cmd is the last valid command
+
+update() never raises on bad input: a NaN or out-of-range state, setpoint or time step gives
+valid=False with a reason, the memory is left untouched, and the command returned is the last
+valid one (zeros before the first). The caller (the module glue) owns the failsafe.
+
+Setpoints: a NaN velocity component holds that axis (the reference stops and the position loop
+holds it), as does 0. Yaw: an absolute target (`yaw_rad`, approached at the set's yaw-rate
+limit), a rate (`yaw_rate_radps`, when yaw_rad is NaN), or neither (hold). A yaw *change* is an
+absolute target relative to the current reference: `ctrl.yaw_change_setpoint(v, dyaw)`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from controllers import dynamics as dyn
+from controllers.derivation import DIAG_LAYOUT, MEMORY_LAYOUT, SETPOINT_LAYOUT, STATE_LAYOUT
+from controllers.gains import ControllerGains, InputLimits, gain_vector
+from controllers.native import load_kernel
+from controllers.params import DEFAULT_VEHICLE, VehicleParams
+from controllers.types import RotorCommand, VehicleState, VelocitySetpoint
+
+_D = DIAG_LAYOUT.slices()
+_MEM = MEMORY_LAYOUT.slices()
+_X = STATE_LAYOUT.slices()
+_SP = SETPOINT_LAYOUT.slices()
+
+
+@dataclass(frozen=True)
+class ControllerStatus:
+    """What one update did. Vectors are read from the diagnostic vector on access."""
+
+    valid: bool
+    reason: str  # "" when valid
+    backend: str  # "c" or "casadi"
+    diag: np.ndarray  # DIAG_LAYOUT; NaN when invalid
+
+    def _v(self, name):
+        return self.diag[_D[name]].copy()
+
+    def _s(self, name) -> float:
+        return float(self.diag[_D[name].start])
+
+    @property
+    def medium(self) -> str:
+        return "water" if self._s("water") > 0.5 else "air" if self.valid else "unknown"
+
+    @property
+    def force_des_n(self) -> np.ndarray:  # world, what the velocity/position loop asks
+        return self._v("force_des")
+
+    @property
+    def force_lim_n(self) -> np.ndarray:  # world, after the tilt limit
+        return self._v("force_lim")
+
+    @property
+    def thrust_n(self) -> float:  # collective asked of the allocation (signed)
+        return self._s("thrust_cmd")
+
+    @property
+    def torque_nm(self) -> np.ndarray:  # body torque asked of the allocation
+        return self._v("torque_cmd")
+
+    @property
+    def wrench_achieved(self) -> np.ndarray:  # (T, tau_x, tau_y, tau_z) of the rotor thrusts
+        return self._v("wrench_ach")
+
+    @property
+    def rotor_thrust_n(self) -> np.ndarray:
+        return self._v("rotor_f")
+
+    @property
+    def tilt_cmd_deg(self) -> float:
+        return math.degrees(self._s("tilt_cmd"))
+
+    @property
+    def tilt_deg(self) -> float:
+        return math.degrees(self._s("tilt"))
+
+    @property
+    def tilt_limited(self) -> bool:
+        return self._s("tilt_limited") > 0.5
+
+    @property
+    def roll_pitch_scale(self) -> float:  # 1: roll/pitch torque allocated in full
+        return self._s("rp_scale")
+
+    @property
+    def yaw_scale(self) -> float:  # 1: yaw torque allocated in full
+        return self._s("yaw_scale")
+
+    @property
+    def thrust_saturated(self) -> bool:
+        return self._s("thrust_sat") > 0.5
+
+    @property
+    def saturated(self) -> bool:
+        return self.thrust_saturated or self.roll_pitch_scale < 1.0 or self.yaw_scale < 1.0
+
+    @property
+    def thrust_reversed(self) -> bool:
+        return self._s("thrust_sign") < 0
+
+    @property
+    def position_ref_m(self) -> np.ndarray:
+        return self._v("p_ref")
+
+    @property
+    def velocity_ref_mps(self) -> np.ndarray:
+        return self._v("v_ref")
+
+    @property
+    def position_error_m(self) -> np.ndarray:
+        return self._v("e_p")
+
+    @property
+    def velocity_error_mps(self) -> np.ndarray:
+        return self._v("e_v")
+
+    @property
+    def attitude_error(self) -> np.ndarray:
+        return self._v("e_R")
+
+    @property
+    def yaw_rad(self) -> float:
+        return self._s("yaw")
+
+    @property
+    def yaw_ref_rad(self) -> float:
+        return self._s("yaw_ref")
+
+
+_NAN_DIAG = np.full(DIAG_LAYOUT.size, np.nan)
+_NAN_DIAG.setflags(write=False)
+
+
+def yaw_of(quat_wxyz) -> float:
+    """Heading of a (w, x, y, z) body->world quaternion, as the controller measures it
+    (atan2(-R01, R11): the direction of the body y axis projected on the horizontal)."""
+    w, x, y, z = (float(c) for c in quat_wxyz)
+    n = w * w + x * x + y * y + z * z
+    r01 = 2 * (x * y - w * z) / n
+    r11 = 1 - 2 * (x * x + z * z) / n
+    return math.atan2(-r01, r11)
+
+
+class GeometricController:
+    """Lee-Leok-McClamroch SE(3) velocity controller with medium-aware gains."""
+
+    def __init__(
+        self,
+        params: VehicleParams = DEFAULT_VEHICLE,
+        gains: ControllerGains | None = None,
+        limits: InputLimits | None = None,
+        backend: str = "auto",
+    ):
+        self.params = params
+        self.gains = gains if gains is not None else ControllerGains()
+        self.limits = limits if limits is not None else InputLimits()
+        if not isinstance(self.gains, ControllerGains) or not isinstance(self.limits, InputLimits):
+            raise TypeError("gains must be ControllerGains and limits InputLimits")
+        P = dyn.vehicle_vector(params)
+        M = np.asarray(dyn.model_functions()["allocation_matrix_fn"](P))
+        if abs(np.linalg.det(M)) < 1e-12 or not (np.linalg.inv(M)[:, 0] > 0).all():
+            raise ValueError("rotor geometry: the allocation needs an invertible M with every "
+                             "rotor sharing the collective")
+        self._k = load_kernel("huauv_ctrl_step", backend)
+        self.backend = self._k.backend
+        self._x, self._sp, self._mem, self._g, self._P = self._k.inputs
+        self._w_out, self._mem_out, self._diag_out = self._k.outputs
+        self._P[:] = P
+        self._g[:] = gain_vector(self.gains, params.weight_n)
+        lim = self.limits
+        self._x_bound = np.concatenate([
+            np.full(3, lim.max_abs_position_m), np.full(3, lim.max_speed_mps),
+            np.full(4, 1.0 + lim.quat_norm_tol), np.full(3, lim.max_angular_rate_radps),
+            np.ones(5),
+        ])
+        self._last_cmd = np.zeros(4)
+        self._need_reset = True
+
+    # --- public --------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Forget the references: the next update starts from the state it is given."""
+        self._need_reset = True
+        self._last_cmd = np.zeros(4)
+
+    def set_gains(self, gains: ControllerGains) -> None:
+        if not isinstance(gains, ControllerGains):
+            raise TypeError("gains must be ControllerGains")
+        self.gains = gains
+        self._g[:] = gain_vector(gains, self.params.weight_n)
+
+    @property
+    def yaw_reference_rad(self) -> float:
+        return float(self._mem[_MEM["yaw_ref"].start])
+
+    def yaw_change_setpoint(self, velocity_mps, yaw_change_rad: float) -> VelocitySetpoint:
+        """A setpoint whose absolute yaw is the current yaw reference plus a change (the
+        navigation action's yaw change), to be reused until the next navigation step."""
+        base = self.yaw_reference_rad if not self._need_reset else float("nan")
+        yaw = math.remainder(base + float(yaw_change_rad), math.tau)
+        return VelocitySetpoint(np.asarray(velocity_mps, dtype=float), yaw_rad=yaw)
+
+    def update(
+        self, state: VehicleState, setpoint: VelocitySetpoint, dt_s: float
+    ) -> tuple[RotorCommand, ControllerStatus]:
+        try:
+            reason = self._load(state, setpoint, dt_s)
+        except Exception as exc:  # malformed objects: never crash the loop
+            reason = f"malformed input: {type(exc).__name__}: {exc}"
+        if reason:
+            return self._invalid(reason)
+        self._k()
+        if not (np.isfinite(self._w_out).all() and np.isfinite(self._mem_out).all()):
+            return self._invalid("non-finite controller output")
+        self._mem[:] = self._mem_out
+        self._need_reset = False
+        cmd = self._w_out.copy()
+        self._last_cmd = cmd
+        return RotorCommand(cmd), ControllerStatus(True, "", self.backend, self._diag_out.copy())
+
+    # --- internals -----------------------------------------------------------------------
+    def _invalid(self, reason: str):
+        return (
+            RotorCommand(self._last_cmd.copy()),
+            ControllerStatus(False, reason, self.backend, _NAN_DIAG),
+        )
+
+    def _load(self, state: VehicleState, setpoint: VelocitySetpoint, dt_s: float) -> str:
+        """Write the kernel inputs; return "" or the reason the inputs are refused."""
+        lim = self.limits
+        x = self._x
+        if not isinstance(state, VehicleState):
+            return f"state is {type(state).__name__}, not VehicleState"
+        if not isinstance(setpoint, VelocitySetpoint):
+            return f"setpoint is {type(setpoint).__name__}, not VelocitySetpoint"
+        for name, n in (("position_m", 3), ("velocity_mps", 3), ("quat_wxyz", 4),
+                        ("angular_velocity_radps", 3)):
+            a = np.asarray(getattr(state, name), dtype=float)
+            if a.shape != (n,):
+                return f"state.{name}: shape {a.shape}, expected ({n},)"
+            x[_X[{"position_m": "p", "velocity_mps": "v", "quat_wxyz": "q",
+                  "angular_velocity_radps": "w"}[name]]] = a
+        x[_X["s"].start] = float(state.submerged_fraction)
+        wet = tuple(state.rotor_in_water)
+        if len(wet) != 4:
+            return f"state.rotor_in_water: {len(wet)} entries, expected 4"
+        x[_X["wet"]] = [1.0 if bool(b) else 0.0 for b in wet]
+        if not (np.abs(x) <= self._x_bound).all() or not x[_X["s"].start] >= 0.0:
+            return self._state_reason(x)
+        qn = math.sqrt(float(x[6] ** 2 + x[7] ** 2 + x[8] ** 2 + x[9] ** 2))
+        if abs(qn - 1.0) > lim.quat_norm_tol:
+            return f"state.quat_wxyz: norm {qn:.6g} is not 1 (tolerance {lim.quat_norm_tol})"
+
+        sp = self._sp
+        v = np.asarray(setpoint.velocity_mps, dtype=float)
+        if v.shape != (3,):
+            return f"setpoint.velocity_mps: shape {v.shape}, expected (3,)"
+        if np.isinf(v).any():
+            return "setpoint.velocity_mps: infinite component (NaN means hold, inf is refused)"
+        if (np.abs(v[~np.isnan(v)]) > lim.max_setpoint_speed_mps).any():
+            return (f"setpoint.velocity_mps: {v.tolist()} exceeds "
+                    f"{lim.max_setpoint_speed_mps} m/s per axis")
+        sp[_SP["v_sp"]] = np.where(np.isnan(v), 0.0, v)
+        yaw, rate = float(setpoint.yaw_rad), float(setpoint.yaw_rate_radps)
+        if math.isinf(yaw) or math.isinf(rate):
+            return "setpoint yaw: infinite (NaN means unset)"
+        if not math.isnan(yaw):
+            if abs(yaw) > lim.max_abs_yaw_rad:
+                return f"setpoint.yaw_rad: {yaw} beyond {lim.max_abs_yaw_rad} rad"
+            mode, yaw_v, rate_v = 2.0, math.remainder(yaw, math.tau), 0.0
+        elif not math.isnan(rate):
+            if abs(rate) > lim.max_setpoint_yaw_rate_radps:
+                return (f"setpoint.yaw_rate_radps: {rate} beyond "
+                        f"{lim.max_setpoint_yaw_rate_radps} rad/s")
+            mode, yaw_v, rate_v = 1.0, 0.0, rate
+        else:
+            mode, yaw_v, rate_v = 0.0, 0.0, 0.0
+        dt = float(dt_s)
+        if not (lim.min_dt_s <= dt <= lim.max_dt_s):  # also refuses NaN
+            return f"dt_s: {dt} outside [{lim.min_dt_s}, {lim.max_dt_s}] s"
+        i = _SP["yaw_mode"].start
+        sp[i:i + 5] = (mode, rate_v, yaw_v, 1.0 if self._need_reset else 0.0, dt)
+        return ""
+
+    def _state_reason(self, x: np.ndarray) -> str:
+        names = STATE_LAYOUT.names()
+        for i, (val, bound) in enumerate(zip(x, self._x_bound, strict=True)):
+            if not math.isfinite(val):
+                return f"state.{names[i]}: {val} is not finite"
+            if abs(val) > bound:
+                return f"state.{names[i]}: {val} beyond {bound}"
+        return f"state.submerged_fraction: {x[_X['s'].start]} outside [0, 1]"
