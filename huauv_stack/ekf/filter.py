@@ -10,7 +10,7 @@ Messages are the sim's (`sim.measurements`); `process(msg)` takes any of them in
 `process_all(msgs)` sorts a batch first. Every rejected message is counted in `rejected` (by
 reason) and `rejected_by` (by (source, reason)); the state is never touched by one.
 Reasons: "nan" (a non-finite value or a non-positive sigma), "out_of_order" (a timestamp
-earlier than the filter's time, or an IMU/attitude sample not newer than the last one),
+earlier than the filter's time, or a message not newer than its source's previous one),
 "invalid" (a quaternion far from unit norm), "medium" (the source cannot work where the vehicle
 is), "outlier" (chi-square gate), "uninitialized" (before the first position fix),
 "no_attitude" (an IMU sample before any attitude), "numerical" (an S that is not positive
@@ -121,15 +121,22 @@ def update(
     y = z - h
     PHT = P @ H.T
     S = H @ PHT + R
-    S = 0.5 * (S + S.T)
-    try:
-        L = np.linalg.cholesky(S)
-    except np.linalg.LinAlgError:
-        return UpdateResult(x, P, y, S, None, None, math.inf, False, "numerical")
-    Linv = np.linalg.inv(L)
-    SI = Linv.T @ Linv
-    u = Linv @ y
-    d2 = float(u @ u)
+    if len(y) == 1:
+        s = float(S[0, 0])
+        if not (s > 0.0 and math.isfinite(s)):
+            return UpdateResult(x, P, y, S, None, None, math.inf, False, "numerical")
+        SI = np.array([[1.0 / s]])
+        d2 = float(y[0] * y[0]) / s
+    else:
+        S = 0.5 * (S + S.T)
+        try:
+            L = np.linalg.cholesky(S)
+        except np.linalg.LinAlgError:
+            return UpdateResult(x, P, y, S, None, None, math.inf, False, "numerical")
+        Linv = np.linalg.inv(L)
+        SI = Linv.T @ Linv
+        u = Linv @ y
+        d2 = float(u @ u)
     if not math.isfinite(d2):
         return UpdateResult(x, P, y, S, SI, None, math.inf, False, "numerical")
     if d2 > gate_d2:
@@ -139,7 +146,7 @@ def update(
     I_KH = _I9 - K @ H
     P_new = I_KH @ P @ I_KH.T + K @ R @ K.T
     P_new = 0.5 * (P_new + P_new.T)
-    if not (np.all(np.isfinite(x_new)) and np.all(np.isfinite(P_new))):
+    if not _finite(x_new, P_new):
         return UpdateResult(x, P, y, S, SI, K, d2, False, "numerical")
     return UpdateResult(x_new, P_new, y, S, SI, K, d2, True, "")
 
@@ -152,8 +159,14 @@ def initial_covariance(position_sigma_m: np.ndarray, params: EkfParams) -> np.nd
     return P
 
 
-def _finite(*arrays) -> bool:
-    return all(np.all(np.isfinite(a)) for a in arrays)
+def _finite(*values) -> bool:
+    for v in values:
+        if isinstance(v, float):
+            if not math.isfinite(v):
+                return False
+        elif not np.isfinite(v).all():
+            return False
+    return True
 
 
 # ----------------------------------------------------------------------------- the thin class
@@ -195,6 +208,7 @@ class RelativeEkf(ExtendedKalmanFilter):
         self.events: Counter[str] = Counter()  # imu_gap, gate_reset
         self.innovations: dict[str, Innovation] = {}
         self.last_accepted_t_s: dict[str, float] = {s: -math.inf for s in SOURCES}
+        self._last_seen_t_s: dict[str, float] = {s: -math.inf for s in SOURCES}
         self._consecutive_rejects: dict[str, int] = {s: 0 for s in SOURCES}
         self._gate_d2 = {k: float(chi2.ppf(p.gate_probability, k)) for k in (1, 3)}
         if x0 is not None:
@@ -242,6 +256,14 @@ class RelativeEkf(ExtendedKalmanFilter):
 
     def _stale(self, t_s: float) -> bool:
         return self.t_s is not None and t_s < self.t_s
+
+    def _out_of_order(self, source: str, t_s: float) -> bool:
+        """Earlier than the filter's time, or not newer than this source's previous message
+        (a repeat would count the same information twice)."""
+        if self._stale(t_s) or t_s <= self._last_seen_t_s[source]:
+            return True
+        self._last_seen_t_s[source] = t_s
+        return False
 
     # ----- prediction
     def _propagate(self, t_s: float, f_b: np.ndarray | None) -> None:
@@ -296,7 +318,7 @@ class RelativeEkf(ExtendedKalmanFilter):
             return self._reject("attitude", "nan")
         if t < self.last_attitude_t_s:
             return self._reject("attitude", "out_of_order")
-        n = float(np.linalg.norm(q))
+        n = math.hypot(*q.tolist())
         if abs(n - 1.0) > 0.1:
             return self._reject("attitude", "invalid")
         self.q = q / n
@@ -357,7 +379,7 @@ class RelativeEkf(ExtendedKalmanFilter):
         sigma = np.asarray(sigma, float).reshape(3)
         if not _finite(t, pos, sigma) or np.any(sigma <= 0.0):
             return self._reject(source, "nan")
-        if self._stale(t):
+        if self._out_of_order(source, t):
             return self._reject(source, "out_of_order")
         p = self.params
         # The fix itself says the source could not work there (by more than its own noise).
@@ -387,7 +409,7 @@ class RelativeEkf(ExtendedKalmanFilter):
     def _scalar_update(self, source: str, t: float, value: float, sigma: float) -> bool:
         if not _finite(t, value, sigma) or sigma <= 0.0:
             return self._reject(source, "nan")
-        if self._stale(t):
+        if self._out_of_order(source, t):
             return self._reject(source, "out_of_order")
         p = self.params
         tol = p.medium_gate_sigmas * sigma
