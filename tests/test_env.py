@@ -1,0 +1,122 @@
+"""The Gymnasium env: checker, seeding, determinism, the task's rules, training mode."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import sim.env  # noqa: F401  (registers huauv/Nav-v0)
+from sim.env import NavEnv, make_vec_env
+from sim.observation import ActionError
+
+
+@pytest.mark.parametrize("scenario", ["env1", "env2"])
+def test_env_checker_passes(scenario):
+    env = gym.make("huauv/Nav-v0", scenario=scenario, task="air-water")
+    check_env(env.unwrapped, skip_render_check=True)
+
+
+def test_spaces_and_first_observation():
+    env = NavEnv(scenario="env1", task="air-water")
+    obs, info = env.reset(seed=0)
+    assert obs.shape == (26,) and obs.dtype == np.float32
+    assert env.action_space.shape == (3,)
+    # start (0, 0, 2.5), target (3.6, -2.4, -1.0): distance and elevation are analytic
+    d = np.array([3.6, -2.4, -3.5])
+    assert obs[23] == pytest.approx(np.linalg.norm(d), abs=1e-4)
+    assert obs[25] == pytest.approx(np.arctan2(-3.5, np.hypot(3.6, 2.4)), abs=1e-4)
+    assert obs[24] == pytest.approx(np.arctan2(-2.4, 3.6), abs=1e-4)  # yaw 0 at the start
+    np.testing.assert_array_equal(obs[20:23], 0.0)
+
+
+def test_same_seed_same_trajectory():
+    def run(seed):
+        env = NavEnv(scenario="env1", task="air-water", wind=True)
+        env.reset(seed=seed)
+        rng = np.random.default_rng(5)
+        out = []
+        for _ in range(15):
+            obs, *_ = env.step(rng.uniform(-1, 1, 3))
+            out.append(obs)
+        return np.array(out)
+
+    a, b, c = run(3), run(3), run(4)
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, c)
+
+
+def test_bad_actions_are_refused_with_a_reason():
+    env = NavEnv(scenario="env1", task="air-water")
+    env.reset(seed=0)
+    with pytest.raises(ActionError, match="NaN"):
+        env.step(np.array([np.nan, 0, 0]))
+    with pytest.raises(ActionError, match="outside"):
+        env.step(np.array([2.0, 0, 0]))
+    with pytest.raises(ActionError, match="shape"):
+        env.step(np.zeros(4))
+
+
+def test_action_scaling_moves_the_vehicle_as_commanded():
+    env = NavEnv(scenario="env1", task="air-water", sensor_noise=False)
+    env.reset(seed=0, options={"start": (-3.0, 0.0, 2.5), "yaw_rad": 0.0, "target": (3.0, 0.0, 2.5)})
+    for _ in range(25):  # 5 s at full forward speed, level, no turn
+        obs, r, term, trunc, info = env.step(np.array([1.0, 0.0, 0.0]))
+    assert not term
+    vx = env.sim.d.qvel[0]
+    assert vx == pytest.approx(0.25, abs=0.03)
+    assert info["position_m"][0] > -3.0 + 0.9
+
+
+def test_collision_ends_episode_with_penalty():
+    env = NavEnv(scenario="env1", task="air-water")
+    # face the column at (2, 2) from 1.3 m away and drive into it
+    env.reset(seed=0, options={"start": (0.9, 0.9, 2.5), "yaw_rad": np.pi / 4})
+    for _ in range(100):
+        obs, r, term, trunc, info = env.step(np.array([1.0, 0.0, 0.0]))
+        if term:
+            break
+    assert term and info["collided"] and r == -10.0
+    assert np.linalg.norm(info["position_m"][:2] - 2.0) > 0.6  # stopped by the range rule before contact
+
+
+def test_arrival_reward_and_training_mode_continues():
+    env = NavEnv(scenario="env1", task="air-water", mode="train")
+    env.reset(seed=1, options={"start": (0.0, 0.0, 2.5), "target": (0.6, 0.0, 2.5), "yaw_rad": 0.0})
+    total, arrived = 0.0, False
+    for _ in range(40):
+        obs, r, term, trunc, info = env.step(np.array([1.0, 0.0, 0.0]))
+        total += r
+        if info["arrived"]:
+            arrived = True
+            break
+    assert arrived and r == 100.0 and not term
+    assert not np.allclose(info["target_m"], (0.6, 0.0, 2.5))  # a new goal was drawn
+    assert env.scenario.is_free(info["target_m"])
+
+
+def test_timeout_truncates_with_penalty():
+    env = NavEnv(scenario="env1", task="air-water", max_steps=5)
+    env.reset(seed=0)
+    for _ in range(5):
+        obs, r, term, trunc, info = env.step(np.array([-1.0, 0.0, 0.0]))
+    assert trunc and not term and r == -10.0
+
+
+def test_domain_randomisation_draws_procedural_scenarios():
+    env = NavEnv(scenario="env1", mode="train", randomize_scenarios=3)
+    names = set()
+    for s in range(8):
+        env.reset(seed=s)
+        names.add(env.scenario.name)
+    assert len(names) >= 2 and "env2" not in names
+
+
+def test_vector_env_steps_in_parallel():
+    venv = make_vec_env(2, scenario="env1", task="air-water")
+    try:
+        obs, _ = venv.reset(seed=0)
+        assert obs.shape == (2, 26)
+        obs, r, term, trunc, _ = venv.step(np.zeros((2, 3), dtype=np.float32))
+        assert obs.shape == (2, 26) and r.shape == (2,)
+    finally:
+        venv.close()
