@@ -235,14 +235,17 @@ def plot_trajectories(results: list[TrialResult], scenario_name: str, task: str,
     for ob in scn.obstacles:
         if isinstance(ob, Cylinder):
             top.add_patch(plt.Circle(ob.center, ob.radius, color="0.6"))
-            side.add_patch(plt.Rectangle((ob.center[0] - ob.radius, ob.z[0]), 2 * ob.radius, ob.z[1] - ob.z[0], color="0.8"))
+            side.add_patch(
+                plt.Rectangle((ob.center[0] - ob.radius, ob.z[0]), 2 * ob.radius, ob.z[1] - ob.z[0], color="0.8")
+            )
         elif isinstance(ob, Box):
             c, s = math.cos(math.radians(ob.yaw_deg)), math.sin(math.radians(ob.yaw_deg))
             hx, hy = ob.size[0] / 2, ob.size[1] / 2
             corners = np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]]) @ np.array([[c, s], [-s, c]])
             top.add_patch(plt.Polygon(corners + ob.center[:2], color="0.6"))
             ext = abs(hx * c) + abs(hy * s)
-            side.add_patch(plt.Rectangle((ob.center[0] - ext, ob.center[2] - ob.size[2] / 2), 2 * ext, ob.size[2], color="0.8"))
+            bottom = ob.center[2] - ob.size[2] / 2
+            side.add_patch(plt.Rectangle((ob.center[0] - ext, bottom), 2 * ext, ob.size[2], color="0.8"))
         elif isinstance(ob, Pipe):
             top.plot([ob.start[0], ob.end[0]], [ob.start[1], ob.end[1]], color="0.6", lw=max(1.0, ob.radius * 40))
             side.plot([ob.start[0], ob.end[0]], [ob.start[2], ob.end[2]], color="0.7", lw=max(1.0, ob.radius * 40))

@@ -14,7 +14,8 @@ def test_bba_reaches_target_in_env1(task):
     bba = BBA()
     obs, info = env.reset(seed=0)
     for _ in range(500):
-        obs, r, term, trunc, info = env.step(bba.act(obs, NavContext(info["range_sensor"], float(info["position_m"][2]))))
+        ctx = NavContext(info["range_sensor"], float(info["position_m"][2]))
+        obs, r, term, trunc, info = env.step(bba.act(obs, ctx))
         if term or trunc:
             break
     assert info["arrived"], info
