@@ -34,9 +34,9 @@ def source_digest() -> str:
     return hashlib.sha256(source_path().read_bytes()).hexdigest()[:12]
 
 
-def library_path() -> Path:
+def library_path(build_dir: Path | None = None) -> Path:
     suffix = ".dll" if sys.platform == "win32" else ".dylib" if sys.platform == "darwin" else ".so"
-    return BUILD_DIR / f"lib{BASENAME}-{source_digest()}{suffix}"
+    return Path(build_dir or BUILD_DIR) / f"lib{BASENAME}-{source_digest()}{suffix}"
 
 
 def find_compiler() -> str | None:
@@ -48,9 +48,10 @@ def find_compiler() -> str | None:
     return None
 
 
-def build(verbose: bool = True) -> Path | None:
+def build(verbose: bool = True, build_dir: Path | None = None) -> Path | None:
     """Compile if needed; return the library path, or None when no compiler exists."""
-    lib = library_path()
+    build_dir = Path(build_dir or BUILD_DIR)
+    lib = library_path(build_dir)
     if lib.exists():
         if verbose:
             print(f"up to date: {lib}", file=sys.stderr)
@@ -61,12 +62,12 @@ def build(verbose: bool = True) -> Path | None:
             print("no C compiler found: the controller will use the casadi.Function path",
                   file=sys.stderr)
         return None
-    BUILD_DIR.mkdir(parents=True, exist_ok=True)
+    build_dir.mkdir(parents=True, exist_ok=True)
     tmp = lib.with_suffix(lib.suffix + f".tmp{os.getpid()}")
     cmd = [cc, *CFLAGS, "-o", str(tmp), str(source_path()), "-lm"]
     subprocess.run(cmd, check=True)
     os.replace(tmp, lib)  # atomic: a concurrent loader sees the old state or the whole library
-    for old in BUILD_DIR.glob(f"lib{BASENAME}-*"):
+    for old in build_dir.glob(f"lib{BASENAME}-*"):
         if old != lib and ".tmp" not in old.name:
             old.unlink(missing_ok=True)
     if verbose:

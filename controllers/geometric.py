@@ -163,6 +163,7 @@ class GeometricController:
         gains: ControllerGains | None = None,
         limits: InputLimits | None = None,
         backend: str = "auto",
+        lib_path=None,
     ):
         self.params = params
         self.gains = gains if gains is not None else ControllerGains()
@@ -174,7 +175,7 @@ class GeometricController:
         if abs(np.linalg.det(M)) < 1e-12 or not (np.linalg.inv(M)[:, 0] > 0).all():
             raise ValueError("rotor geometry: the allocation needs an invertible M with every "
                              "rotor sharing the collective")
-        self._k = load_kernel("huauv_ctrl_step", backend)
+        self._k = load_kernel("huauv_ctrl_step", backend, lib_path)
         self.backend = self._k.backend
         self._x, self._sp, self._mem, self._g, self._P = self._k.inputs
         self._w_out, self._mem_out, self._diag_out = self._k.outputs

@@ -106,14 +106,17 @@ class CasadiKernel:
         self._call()
 
 
-def load_kernel(name: str, backend: str = "auto"):
+def load_kernel(name: str, backend: str = "auto", lib_path: Path | None = None):
     """backend: "c" (the library, or KernelError), "casadi", or "auto" (C if built, else
-    casadi). HUAUV_CONTROLLER_BACKEND overrides "auto"."""
+    casadi). HUAUV_CONTROLLER_BACKEND=c|casadi overrides "auto". lib_path: a library other
+    than the default build's."""
+    if backend not in ("auto", "c", "casadi"):
+        raise ValueError(f"backend must be auto, c or casadi, not {backend!r}")
     if backend == "auto":
         backend = os.environ.get("HUAUV_CONTROLLER_BACKEND", "auto")
     if backend == "casadi":
         return CasadiKernel(name)
-    lib = library_path()
+    lib = Path(lib_path) if lib_path is not None else library_path()
     if lib.exists():
         return CKernel(name, lib)
     if backend == "c":
