@@ -11,6 +11,7 @@ Here they are written as the forces and torques they are, so the units below hol
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field, fields
 
@@ -88,6 +89,14 @@ DEFAULT_WATER_GAINS = GainSet(
     tilt_ramp_force_n=0.3,
     max_yaw_rate_radps=1.0,
 )
+
+
+# Water "cruise" (Loon-Copter style): the same set with the thrust axis allowed to lean to
+# 85 deg. A nearly neutral quadrotor holding depth can push horizontally only with the
+# horizontal part of a tilted thrust whose vertical part cancels the net buoyancy, so at
+# 0.25 m/s (about 1.8 N of drag) it must lean some 70 deg. Not the default: the sonar then looks
+# at the surface, and near the surface the hull would breach.
+WATER_CRUISE_GAINS = dataclasses.replace(DEFAULT_WATER_GAINS, max_tilt_deg=85.0)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,247 @@
+"""Closed loop against the real MuJoCo simulator (sim.simulator): the geometric controller at
+100 Hz on the true state, physics at 500 Hz, wind off unless stated.
+
+    .venv/bin/python tests/test_controller_closed_loop.py   # prints every figure below
+
+Figures asserted (bounds stated here, measured values in docs/controllers.md):
+- hover in air and depth hold underwater: drift < 5 cm over 10 s;
+- 0.25 m/s forward step in air, and in water with the cruise preset (WATER_CRUISE_GAINS):
+  overshoot < 20 %, steady-state error < 0.02 m/s, rise time (10-90 %) < 2 s;
+  with the default water set (tilt limit 25 deg) the vehicle holds its depth and the speed it
+  reaches is the one the tilt limit allows (the physics, not a tuning choice, see the test);
+- dive from +1 m to -0.5 m and climb back out at 0.25 m/s, with and without 0.25 m/s forward:
+  no contact, tilt < 30 deg, altitude error against the reference trajectory < 0.10 m while
+  the hull is within 0.25 m of the surface;
+- OU wind in air (sigma 0.5 m/s, tau 2 s): hover position error RMS < 0.10 m, max < 0.30 m.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+pytest.importorskip("mujoco")
+
+from controllers.gains import WATER_CRUISE_GAINS, ControllerGains  # noqa: E402
+from controllers.geometric import GeometricController  # noqa: E402
+from controllers.types import VelocitySetpoint  # noqa: E402
+from sim.scenario import load_scenario  # noqa: E402
+from sim.simulator import SimConfig, Simulator  # noqa: E402
+
+HZ = 100.0
+V_STEP = 0.25
+CROSS_BAND_M = 0.25  # "through the crossing": hull centre within this of the surface
+CROSS_ALT_BOUND_M = 0.10
+
+
+@dataclass(frozen=True)
+class Flight:
+    t: np.ndarray
+    p: np.ndarray  # (n, 3)
+    v: np.ndarray  # (n, 3)
+    tilt_deg: np.ndarray
+    s: np.ndarray
+    water: np.ndarray  # controller's medium mode
+    sp: np.ndarray  # (n, 3) velocity setpoint
+    contact: bool
+    all_valid: bool
+    water_z: float
+
+
+def fly(start, setpoint, duration_s, gains=None, wind=False, seed=0) -> Flight:
+    scn = load_scenario("env1")
+    sim = Simulator(scn, SimConfig(control_hz=HZ, wind=wind, nav_sensors=False), seed=seed)
+    sim.reset(position_m=start, yaw_rad=0.0)
+    ctrl = GeometricController(sim.p, gains=gains)
+    dt = sim.dt_ctrl_s
+    rows, sps, flags = [], [], {"contact": False, "valid": True}
+
+    def hook(state, t):
+        sp = setpoint(t)
+        cmd, st = ctrl.update(state, sp, dt)
+        flags["valid"] &= st.valid
+        return cmd
+
+    sim.set_controller(hook)
+    n = int(round(duration_s / dt))
+    for _ in range(n):
+        sim.step(dt)
+        st = sim.state()
+        R = sim.rotation()
+        flags["contact"] |= sim.in_contact()
+        rows.append((sim.time_s, *st.position_m, *st.velocity_mps,
+                     math.degrees(math.acos(max(-1.0, min(1.0, R[2, 2])))), st.submerged_fraction,
+                     ctrl._mem[7]))
+        sps.append(np.nan_to_num(setpoint(sim.time_s).velocity_mps))
+    a = np.asarray(rows)
+    return Flight(a[:, 0], a[:, 1:4], a[:, 4:7], a[:, 7], a[:, 8], a[:, 9], np.asarray(sps),
+                  flags["contact"], flags["valid"], scn.tank.water_z)
+
+
+def reference_trajectory(f: Flight, p0: float, axis: int, tau_s: float) -> np.ndarray:
+    """The intended path on one axis: the setpoint through the documented first-order velocity
+    model (time constant tau_s), integrated from p0. Computed here, not read from the controller."""
+    dt = 1.0 / HZ
+    a = 1.0 - math.exp(-dt / tau_s)
+    v, p, out = 0.0, p0, []
+    for vs in f.sp[:, axis]:
+        v_new = v + a * (vs - v)
+        p += 0.5 * dt * (v + v_new)
+        v = v_new
+        out.append(p)
+    return np.asarray(out)
+
+
+def step_metrics(f: Flight, t_step: float, target: float) -> dict:
+    m = f.t >= t_step
+    t, v = f.t[m] - t_step, f.v[m, 0]
+    t10 = t[np.argmax(v >= 0.1 * target)]
+    t90 = t[np.argmax(v >= 0.9 * target)]
+    tail = v[t >= t[-1] - 2.0]
+    return {
+        "rise_time_s": float(t90 - t10),
+        "overshoot_pct": float(100.0 * (v.max() - target) / target),
+        "ss_error_mps": float(abs(tail.mean() - target)),
+    }
+
+
+# --- the flights (each a few hundred ms of wall clock; cached for the tests and the report) --
+
+def const(v):
+    sp = VelocitySetpoint(np.asarray(v, float))
+    return lambda t: sp
+
+
+def step_at(t0, v):
+    zero, on = VelocitySetpoint(np.zeros(3)), VelocitySetpoint(np.asarray(v, float))
+    return lambda t: on if t >= t0 else zero
+
+
+def dive_and_climb(vx):
+    """+1 m -> -0.5 m at 0.25 m/s, hold 3 s, back to +1 m: 6 s + 3 s + 6 s after 1 s of hover."""
+    sps = [VelocitySetpoint(np.array([vx, 0.0, vz])) for vz in (0.0, -0.25, 0.0, 0.25)]
+    return lambda t: sps[0 if t < 1 else 1 if t < 7 else 2 if t < 10 else 3 if t < 16 else 0]
+
+
+@functools.cache
+def flight(name: str) -> Flight:
+    cruise = ControllerGains(water=WATER_CRUISE_GAINS)
+    return {
+        "hover_air": lambda: fly((0, 0, 2.5), const([0, 0, 0]), 10.0),
+        "hold_water": lambda: fly((0, 0, -1.0), const([0, 0, 0]), 10.0),
+        "step_air": lambda: fly((-2, 0, 2.5), step_at(1.0, [V_STEP, 0, 0]), 9.0),
+        "step_water_cruise": lambda: fly((-2, 0, -0.8), step_at(1.0, [V_STEP, 0, 0]), 12.0,
+                                         gains=cruise),
+        "step_water_default": lambda: fly((-2, 0, -0.8), step_at(1.0, [V_STEP, 0, 0]), 12.0),
+        "cross": lambda: fly((0, 0, 1.0), dive_and_climb(0.0), 17.0),
+        "cross_forward": lambda: fly((-2.0, 0, 1.0), dive_and_climb(V_STEP), 17.0),
+        "wind_hover": lambda: fly((0, 0, 2.5), const([0, 0, 0]), 30.0, wind=True, seed=1),
+    }[name]()
+
+
+def drift_m(f: Flight) -> float:
+    return float(np.max(np.linalg.norm(f.p - f.p[0], axis=1)))
+
+
+def crossing_error_m(f: Flight) -> float:
+    tau = ControllerGains().air.velocity_tau_s
+    assert tau == ControllerGains().water.velocity_tau_s  # one reference model through the surface
+    z_ref = reference_trajectory(f, f.p[0, 2], 2, tau)
+    band = np.abs(f.p[:, 2] - f.water_z) < CROSS_BAND_M
+    assert band.sum() > 50  # it really crossed (twice)
+    return float(np.max(np.abs(f.p[band, 2] - z_ref[band])))
+
+
+def wind_figures(f: Flight) -> tuple[float, float]:
+    err = np.linalg.norm(f.p - f.p[0], axis=1)
+    return float(np.sqrt(np.mean(err**2))), float(err.max())
+
+
+# --- tests ----------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", ["hover_air", "hold_water"])
+def test_hover_and_depth_hold_drift_under_5_cm(name):
+    f = flight(name)
+    assert f.all_valid and not f.contact
+    assert drift_m(f) < 0.05
+    expected_medium = 1.0 if name == "hold_water" else 0.0
+    assert (f.water == expected_medium).all()
+
+
+@pytest.mark.parametrize("name", ["step_air", "step_water_cruise"])
+def test_forward_velocity_step(name):
+    f = flight(name)
+    assert f.all_valid and not f.contact
+    m = step_metrics(f, 1.0, V_STEP)
+    assert m["overshoot_pct"] < 20.0, m
+    assert m["ss_error_mps"] < 0.02, m
+    assert m["rise_time_s"] < 2.0, m
+    assert np.max(np.abs(f.p[:, 2] - f.p[0, 2])) < 0.15  # altitude / depth kept meanwhile
+
+
+def test_default_water_set_holds_depth_and_speed_is_the_tilt_limited_one():
+    """With the default water set (tilt <= 25 deg, level enough for the sonar) a slightly
+    buoyant quadrotor cannot hold depth at 0.25 m/s: the only horizontal force is the tilted
+    thrust, and at constant depth its vertical part must cancel the 0.28 N net buoyancy, so the
+    horizontal part is at most about 0.28 N tan(25 deg) = 0.13 N against some 1.8 N of drag at
+    0.25 m/s. The controller keeps the depth (vertical priority) and settles at the speed whose
+    drag that force balances: a few cm/s."""
+    f = flight("step_water_default")
+    assert f.all_valid and not f.contact
+    assert np.max(np.abs(f.p[:, 2] - f.p[0, 2])) < 0.05
+    assert f.tilt_deg.max() < 25.0 + 2.0
+    v_end = f.v[f.t > f.t[-1] - 2.0, 0].mean()
+    assert 0.02 < v_end < 0.10
+
+
+@pytest.mark.parametrize("name", ["cross", "cross_forward"])
+def test_surface_crossing_down_and_up(name):
+    f = flight(name)
+    assert f.all_valid
+    assert not f.contact
+    assert f.tilt_deg.max() < 30.0
+    assert f.p[:, 2].min() < -0.4 and f.p[-1, 2] > 0.9  # it went under and came back out
+    assert (f.water == 1).any() and f.water[-1] == 0
+    assert crossing_error_m(f) < CROSS_ALT_BOUND_M
+
+
+def test_wind_tracking_error_stays_bounded():
+    f = flight("wind_hover")
+    assert f.all_valid and not f.contact
+    rms, mx = wind_figures(f)
+    assert rms < 0.10 and mx < 0.30, (rms, mx)
+
+
+# --- the report -----------------------------------------------------------------------------
+
+
+def report() -> dict:
+    out = {}
+    for name in ("hover_air", "hold_water"):
+        out[f"{name}_drift_m"] = drift_m(flight(name))
+    for name in ("step_air", "step_water_cruise"):
+        for k, v in step_metrics(flight(name), 1.0, V_STEP).items():
+            out[f"{name}_{k}"] = v
+        out[f"{name}_max_tilt_deg"] = float(flight(name).tilt_deg.max())
+    f = flight("step_water_default")
+    out["step_water_default_speed_mps"] = float(f.v[f.t > f.t[-1] - 2.0, 0].mean())
+    out["step_water_default_max_tilt_deg"] = float(f.tilt_deg.max())
+    for name in ("cross", "cross_forward"):
+        f = flight(name)
+        out[f"{name}_alt_error_m"] = crossing_error_m(f)
+        out[f"{name}_max_tilt_deg"] = float(f.tilt_deg.max())
+        out[f"{name}_contact"] = f.contact
+    rms, mx = wind_figures(flight("wind_hover"))
+    out["wind_hover_rms_m"], out["wind_hover_max_m"] = rms, mx
+    return out
+
+
+if __name__ == "__main__":
+    for k, v in report().items():
+        print(f"{k:>36}: {v:.4f}" if isinstance(v, float) else f"{k:>36}: {v}")
+
