@@ -1,0 +1,267 @@
+"""The training loop shared by the four algorithms (the paper's Algorithms 1 and 2, outer part):
+episodes of env steps, each transition stored, one gradient step per env step once the random
+start steps are over; logs, checkpoints, resume.
+
+A run folder holds:
+  config.json     everything that defines the run: algorithm, its full Config, env id and
+                  options, seed, episodes, max_steps, git commit, package versions
+  progress.csv    one row per episode (reward, length, goals, success, rolling rates, steps/s)
+  tb/             TensorBoard event files (the same figures, and the losses)
+  checkpoint.pt   written atomically every `checkpoint_every` episodes and at the end:
+                  networks, optimisers, replay buffer, RNG states, episode and step counters
+  policy.npz      the current actor as a numpy policy (huauv_stack.agents.load_policy)
+
+Episode e is reset with seed derived from (seed, e), and every RNG the learner draws from is in
+the checkpoint, so a resumed run repeats exactly what the uninterrupted run would have done.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from huauv_stack.agents import algo_module
+from huauv_stack.agents.common import (
+    ReplayBuffer,
+    atomic_torch_save,
+    atomic_write_json,
+    config_to_dict,
+    git_commit,
+    package_versions,
+    torch_load,
+)
+from huauv_stack.agents.policy import POLICY_FILE
+
+CHECKPOINT = "checkpoint.pt"
+CONFIG = "config.json"
+PROGRESS = "progress.csv"
+CKPT_FORMAT = "huauv-checkpoint/1"
+WINDOW = 100  # episodes in the rolling success rate and mean reward
+CSV_FIELDS = (
+    "episode", "global_step", "length", "reward", "goals", "success", "collided", "truncated",
+    "success_rate", "reward_mean", "steps_per_s", "wall_s", "q_loss", "actor_loss",
+)
+
+
+class RunError(ValueError):
+    """A run folder that cannot be started or resumed as asked (message names the folder)."""
+
+
+def episode_seed(seed: int, episode: int) -> int:
+    return int(np.random.SeedSequence([int(seed), int(episode)]).generate_state(1)[0])
+
+
+@dataclass
+class RunSpec:
+    """What config.json records; a resumed run must match it."""
+
+    algo: str
+    seed: int
+    episodes: int
+    env_id: str = "huauv/Nav-v0"
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    config: dict[str, Any] = field(default_factory=dict)
+    checkpoint_every: int = 50
+
+    def key(self) -> dict[str, Any]:
+        """The fields that define the learning run (checkpoint_every may change on resume)."""
+        return json.loads(json.dumps({
+            "algo": self.algo, "seed": self.seed, "episodes": self.episodes,
+            "env_id": self.env_id, "env_kwargs": self.env_kwargs, "config": self.config,
+        }))
+
+
+def _episode_limit(env) -> int:
+    cfg = getattr(env.unwrapped, "cfg", None)
+    if cfg is not None and getattr(cfg, "max_steps", None):
+        return int(cfg.max_steps)
+    if env.spec is not None and env.spec.max_episode_steps:
+        return int(env.spec.max_episode_steps)
+    return 500
+
+
+def read_spec(out: str | os.PathLike) -> dict[str, Any]:
+    with open(Path(out) / CONFIG) as f:
+        return json.load(f)
+
+
+def train(
+    spec: RunSpec,
+    out: str | os.PathLike,
+    make_env: Callable[[], Any] | None = None,
+    resume: bool = False,
+    progress: bool = True,
+    tensorboard: bool = True,
+    argv: list[str] | None = None,
+) -> dict[str, Any]:
+    """Run (or resume) a training run into folder `out`; returns a summary dict."""
+    out = Path(out)
+    ckpt_path = out / CHECKPOINT
+    mod = algo_module(spec.algo)
+    from huauv_stack.agents.common import config_from_dict
+
+    cfg = config_from_dict(mod.Config, spec.config, source=f"{spec.algo} config")
+    spec.config = config_to_dict(cfg)
+    if make_env is None:
+        import gymnasium as gym
+
+        if spec.env_id.startswith("huauv/"):
+            import sim.env  # noqa: F401  registers huauv/Nav-v0
+
+        def make_env():
+            return gym.make(spec.env_id, **spec.env_kwargs)
+
+    if (out / CONFIG).exists():
+        saved = read_spec(out)
+        if not resume:
+            raise RunError(f"{out}: already holds a run (pass --resume to continue it, or choose another --out)")
+        diffs = [k for k, v in spec.key().items() if saved.get(k) != v]
+        if diffs:
+            raise RunError(f"{out}: --resume with different {', '.join(diffs)} than the saved run")
+    elif resume and ckpt_path.exists():
+        raise RunError(f"{out}: has a checkpoint but no {CONFIG}")
+
+    env = make_env()
+    obs_dim = int(np.prod(env.observation_space.shape))
+    act_dim = int(np.prod(env.action_space.shape))
+    limit = _episode_limit(env)
+    max_steps = spec.episodes * limit  # the paper's max_steps in policy_freq(t)
+    agent = mod.Agent(obs_dim, act_dim, cfg, max_steps=max_steps, seed=spec.seed,
+                      obs_low=env.observation_space.low, obs_high=env.observation_space.high)
+    buffer = ReplayBuffer(cfg.buffer_size, obs_dim, act_dim)
+    recent_success: deque[float] = deque(maxlen=WINDOW)
+    recent_reward: deque[float] = deque(maxlen=WINDOW)
+    start_episode, global_step, wall_before = 0, 0, 0.0
+
+    if resume and ckpt_path.exists():
+        ck = torch_load(ckpt_path)
+        if ck.get("format") != CKPT_FORMAT:
+            raise RunError(f"{ckpt_path}: not a training checkpoint")
+        agent.load_state_dict(ck["agent"])
+        buffer.load_state_dict(ck["buffer"])
+        start_episode, global_step = int(ck["episode"]), int(ck["global_step"])
+        recent_success.extend(ck["recent_success"])
+        recent_reward.extend(ck["recent_reward"])
+        wall_before = float(ck["wall_s"])
+        resumed = True
+    else:
+        resumed = False
+        out.mkdir(parents=True, exist_ok=True)
+        if (out / "tb").is_dir():  # a run killed before its first checkpoint starts over
+            import shutil
+
+            shutil.rmtree(out / "tb")
+        meta = {**spec.key(), "checkpoint_every": spec.checkpoint_every, "max_steps": max_steps,
+                "episode_limit": limit, "obs_dim": obs_dim, "act_dim": act_dim,
+                **git_commit(), "versions": package_versions(), "argv": argv,
+                "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+        atomic_write_json(out / CONFIG, meta)
+
+    run_meta = {"algo": spec.algo, "seed": spec.seed, "env_id": spec.env_id, "env_kwargs": spec.env_kwargs}
+
+    # progress.csv holds exactly the episodes the checkpoint has seen (a killed run may have
+    # written rows past its last checkpoint: they are dropped, and will be written again)
+    csv_path = out / PROGRESS
+    rows = []
+    if resumed and csv_path.exists():
+        with open(csv_path, newline="") as f:
+            rows = [r for r in csv.DictReader(f) if int(r["episode"]) <= start_episode]
+    with open(csv_path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=CSV_FIELDS)
+        w.writeheader()
+        w.writerows(rows)
+    csv_file = open(csv_path, "a", newline="")  # noqa: SIM115 (closed in finally)
+    writer = csv.DictWriter(csv_file, fieldnames=CSV_FIELDS)
+
+    tb = None
+    if tensorboard:
+        from torch.utils.tensorboard import SummaryWriter
+
+        tb = SummaryWriter(str(out / "tb"), purge_step=global_step if resumed else None)
+
+    def checkpoint(episode: int, wall_s: float) -> None:
+        atomic_torch_save({
+            "format": CKPT_FORMAT, "episode": episode, "global_step": global_step, "wall_s": wall_s,
+            "agent": agent.state_dict(), "buffer": buffer.state_dict(),
+            "recent_success": list(recent_success), "recent_reward": list(recent_reward),
+        }, ckpt_path)
+        agent.export_policy(out / POLICY_FILE, {**run_meta, "episode": episode, "global_step": global_step})
+
+    from tqdm import tqdm
+
+    bar = tqdm(total=spec.episodes, initial=start_episode, unit="ep", disable=not progress, dynamic_ncols=True)
+    t_start = time.perf_counter()
+    logs: dict[str, float] = {}
+    episode = start_episode
+    try:
+        for episode in range(start_episode, spec.episodes):
+            obs, info = env.reset(seed=episode_seed(spec.seed, episode))
+            agent.reset_episode()
+            t_ep = time.perf_counter()
+            ep_reward, goals, t = 0.0, 0, 0
+            terminated = truncated = False
+            while not (terminated or truncated):
+                action = agent.act(obs, global_step, explore=True)
+                next_obs, reward, terminated, truncated, info = env.step(action)
+                buffer.add(obs, action, reward, next_obs, terminated, episode, t)
+                if "goals_reached" in info:
+                    goals = int(info["goals_reached"])
+                elif info.get("is_success") or info.get("arrived"):
+                    goals += 1
+                ep_reward += float(reward)
+                obs = next_obs
+                t += 1
+                global_step += 1
+                if global_step > cfg.start_steps and len(buffer) >= 1:
+                    logs = agent.update(buffer, global_step)
+            ep_s = time.perf_counter() - t_ep
+            success = float(goals > 0)
+            recent_success.append(success)
+            recent_reward.append(ep_reward)
+            wall = wall_before + time.perf_counter() - t_start
+            row = {
+                "episode": episode + 1, "global_step": global_step, "length": t, "reward": round(ep_reward, 4),
+                "goals": goals, "success": int(success), "collided": int(bool(info.get("collided", terminated))),
+                "truncated": int(bool(truncated)), "success_rate": round(float(np.mean(recent_success)), 4),
+                "reward_mean": round(float(np.mean(recent_reward)), 4), "steps_per_s": round(t / max(ep_s, 1e-9), 1),
+                "wall_s": round(wall, 2), "q_loss": logs.get("q_loss", ""), "actor_loss": logs.get("actor_loss", ""),
+            }
+            writer.writerow(row)
+            csv_file.flush()
+            if tb is not None:
+                for k in ("reward", "length", "goals", "success_rate", "reward_mean", "steps_per_s"):
+                    tb.add_scalar(f"episode/{k}", row[k], global_step)
+                for k, v in logs.items():
+                    tb.add_scalar(f"train/{k}", v, global_step)
+            bar.set_postfix(R=f"{ep_reward:.0f}", succ=f"{row['success_rate']:.0%}", sps=f"{row['steps_per_s']:.0f}")
+            bar.update(1)
+            done_eps = episode + 1
+            if done_eps % spec.checkpoint_every == 0 or done_eps == spec.episodes:
+                if tb is not None:
+                    tb.flush()
+                checkpoint(done_eps, wall)
+    finally:
+        bar.close()
+        csv_file.close()
+        if tb is not None:
+            tb.close()
+        env.close()
+    return {
+        "out": str(out),
+        "episodes": spec.episodes,
+        "global_step": global_step,
+        "buffer_size": len(buffer),
+        "success_rate": float(np.mean(recent_success)) if recent_success else 0.0,
+        "reward_mean": float(np.mean(recent_reward)) if recent_reward else 0.0,
+        "wall_s": wall_before + time.perf_counter() - t_start,
+        "resumed_from": start_episode if resumed else None,
+    }
