@@ -189,6 +189,7 @@ class RelativeEkf(ExtendedKalmanFilter):
         x0: np.ndarray | None = None,
         P0: np.ndarray | None = None,
         t0_s: float | None = None,
+        log_innovations: bool = False,
     ):
         super().__init__(dim_x=NX, dim_z=3)
         self.params = params if params is not None else EkfParams()
@@ -206,7 +207,9 @@ class RelativeEkf(ExtendedKalmanFilter):
         self.rejected: Counter[str] = Counter()
         self.rejected_by: Counter[tuple[str, str]] = Counter()
         self.events: Counter[str] = Counter()  # imu_gap, gate_reset
-        self.innovations: dict[str, Innovation] = {}
+        self.innovations: dict[str, Innovation] = {}  # the latest, per source
+        # every gated update's innovation, in order (for NIS checks), when asked for
+        self.innovation_log: list[Innovation] | None = [] if log_innovations else None
         self.last_accepted_t_s: dict[str, float] = {s: -math.inf for s in SOURCES}
         self._last_seen_t_s: dict[str, float] = {s: -math.inf for s in SOURCES}
         self._consecutive_rejects: dict[str, int] = {s: 0 for s in SOURCES}
@@ -358,9 +361,10 @@ class RelativeEkf(ExtendedKalmanFilter):
                 self.events["gate_reset"] += 1
                 P = self.P + H.T @ np.diag(res.y**2) @ H
                 res = update(self.x, P, z, h, H, R, math.inf)
-        self.innovations[source] = Innovation(
-            source, t, res.y, res.S, res.d2, gate, res.accepted, res.reason
-        )
+        inn = Innovation(source, t, res.y, res.S, res.d2, gate, res.accepted, res.reason)
+        self.innovations[source] = inn
+        if self.innovation_log is not None:
+            self.innovation_log.append(inn)
         if not res.accepted:
             return self._reject(source, res.reason)
         self._consecutive_rejects[source] = 0
