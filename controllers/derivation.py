@@ -16,7 +16,7 @@ Two functions, both SX (straight-line code, no branches that depend on data exce
        position error is clamped to a leash; beyond it the reference is dragged along. After a
        tilt-limited step the horizontal reference velocity restarts from the vehicle's
        (anti-windup: no surge when the limit releases).
-    4. Lee et al. (2010) force: F = -k_x e_p - k_v e_v - k_i int(e_p) + feed-forward, with
+    4. Lee et al. (2010) force: F = -k_x e_p - k_v e_v - int(k_i e_p) + feed-forward, with
        feed-forward m g e3 (gravity) - s B e3 (buoyancy of the submerged fraction) + drag at the
        reference velocity in the blended medium + (m + s m_added) a_ref in body axes.
     5. Thrust axis with vertical priority: the vertical force is kept, the horizontal force is
@@ -62,7 +62,7 @@ SETPOINT_LAYOUT = Layout(
 )
 MEMORY_LAYOUT = Layout(
     (
-        ("p_ref", 3), ("v_ref", 3), ("yaw_ref", 1), ("water", 1), ("thrust_sign", 1), ("i_p", 3),
+        ("p_ref", 3), ("v_ref", 3), ("yaw_ref", 1), ("water", 1), ("thrust_sign", 1), ("i_f", 3),
         ("h_sat", 1),
     )
 )
@@ -177,7 +177,7 @@ def ctrl_step(x, sp, mem, g, P):
     yaw_ref0 = ca.if_else(reset, yaw, M["yaw_ref"])
     water0 = ca.if_else(reset, ca.if_else(s > mid, 1, 0), M["water"])
     sign0 = ca.if_else(reset, 1, M["thrust_sign"])
-    i0 = ca.if_else(reset, ca.DM.zeros(3), M["i_p"])
+    i0 = ca.if_else(reset, ca.DM.zeros(3), M["i_f"])
     # Anti-windup: after a tilt-limited step the horizontal reference velocity restarts from
     # the vehicle's, so the reference does not run ahead of what the vehicle can do (and the
     # drag feed-forward is that of the speed actually reached).
@@ -199,8 +199,10 @@ def ctrl_step(x, sp, mem, g, P):
     e_p = _clamp(p - p_ref, -G["leash"], G["leash"])
     p_ref = p - e_p
     e_v = v - v_ref
-    i_lim = G["i_limit"] / ca.fmax(ki, _EPS)
-    i_p = _clamp(i0 + e_p * dt, -i_lim, i_lim)
+    # Integral kept as a force (so a gain change does not step it), clamped, and restarted
+    # from zero when the medium switches: the feed-forward carries the new medium's physics.
+    switched = ca.fabs(water - water0) > 0.5
+    i_f = ca.if_else(switched, ca.DM.zeros(3), _clamp(i0 - ki * e_p * dt, -G["i_limit"], G["i_limit"]))
 
     # 4. force with feed-forward
     m_eff, j_eff = dyn.effective_mass(s, P)
@@ -208,7 +210,7 @@ def ctrl_step(x, sp, mem, g, P):
     f_drag_b, _ = dyn.drag_body(R.T @ v_ref, ca.DM.zeros(3), s, P)
     f_buoy, t_buoy = dyn.buoyancy(R, s, P)
     f_grav = dyn.vec3(0, 0, V["mass_kg"] * V["gravity_mps2"])
-    F = -kx * e_p - kv * e_v - ki * i_p + f_acc - R @ f_drag_b + f_grav - f_buoy
+    F = -kx * e_p - kv * e_v + i_f + f_acc - R @ f_drag_b + f_grav - f_buoy
 
     # 5. thrust axis, vertical priority
     sign = ca.if_else(
@@ -250,7 +252,7 @@ def ctrl_step(x, sp, mem, g, P):
     # 8. allocation
     w_cmd, f_rot, wrench, alpha, beta, thrust_sat = allocate(T, tau, wet, P)
 
-    mem_next = ca.vertcat(p_ref, v_ref, yaw_ref, water, sign, i_p, tilt_limited)
+    mem_next = ca.vertcat(p_ref, v_ref, yaw_ref, water, sign, i_f, tilt_limited)
     tilt_cmd = ca.acos(_clamp(b3d[2], -1, 1))
     tilt = ca.acos(_clamp(b3[2], -1, 1))
     diag = ca.vertcat(

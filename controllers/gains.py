@@ -54,7 +54,9 @@ class GainSet:
     velocity_gain_nspm: tuple[float, float, float] = _p(
         (4.7, 4.7, 4.7), "N s/m", 0.0, 200.0, "k_v: force per m/s of velocity error")
     integral_gain_npms: tuple[float, float, float] = _p(
-        (0.0, 0.0, 0.0), "N/(m s)", 0.0, 100.0, "k_i: force per metre-second of position error")
+        (1.0, 1.0, 1.0), "N/(m s)", 0.0, 100.0,
+        "k_i: integral force rate per metre of position error (not in the authors' RotorS "
+        "controller; removes the steady offset of a mean wind or a buoyancy error)")
     attitude_gain_nmprad: tuple[float, float, float] = _p(
         (2.0, 2.3, 0.15), "N m/rad", 0.0, 50.0, "k_R: torque per unit attitude error (body)")
     rate_gain_nmsprad: tuple[float, float, float] = _p(
@@ -72,7 +74,7 @@ class GainSet:
         _validate(self)
 
 
-AUTHORS_AIR_GAINS = GainSet()
+AUTHORS_AIR_GAINS = GainSet()  # the authors' P/D gains, plus our small integral
 
 # Water: the same structure, retuned for the water physics (docs/controllers.md, "Tuning"):
 # the added mass (about +30 % in surge/sway, +100 % in heave) and the strong drag damp the
@@ -81,7 +83,7 @@ AUTHORS_AIR_GAINS = GainSet()
 DEFAULT_WATER_GAINS = GainSet(
     position_gain_npm=(4.0, 4.0, 6.0),
     velocity_gain_nspm=(4.7, 4.7, 4.7),
-    integral_gain_npms=(0.0, 0.0, 0.0),
+    integral_gain_npms=(0.5, 0.5, 1.0),
     attitude_gain_nmprad=(2.0, 2.3, 0.15),
     rate_gain_nmsprad=(0.4, 0.52, 0.18),
     max_tilt_deg=25.0,

@@ -34,6 +34,12 @@ _D = DIAG_LAYOUT.slices()
 _MEM = MEMORY_LAYOUT.slices()
 _X = STATE_LAYOUT.slices()
 _SP = SETPOINT_LAYOUT.slices()
+_STATE_VECTORS = (
+    ("position_m", _X["p"], 3), ("velocity_mps", _X["v"], 3), ("quat_wxyz", _X["q"], 4),
+    ("angular_velocity_radps", _X["w"], 3),
+)
+assert [_X[k].start for k in ("s", "wet")] == [13, 14] and SETPOINT_LAYOUT.names() == [
+    "v_sp[0]", "v_sp[1]", "v_sp[2]", "yaw_mode", "yaw_rate", "yaw", "reset", "dt"]
 
 
 @dataclass(frozen=True)
@@ -223,9 +229,10 @@ class GeometricController:
         if reason:
             return self._invalid(reason)
         self._k()
-        if not (np.isfinite(self._w_out).all() and np.isfinite(self._mem_out).all()):
+        w, m = self._w_out, self._mem_out
+        if not math.isfinite(float(w @ w) + float(m @ m)):  # any NaN/inf (or overflow)
             return self._invalid("non-finite controller output")
-        self._mem[:] = self._mem_out
+        self._mem[:] = m
         self._need_reset = False
         cmd = self._w_out.copy()
         self._last_cmd = cmd
@@ -239,49 +246,54 @@ class GeometricController:
         )
 
     def _load(self, state: VehicleState, setpoint: VelocitySetpoint, dt_s: float) -> str:
-        """Write the kernel inputs; return "" or the reason the inputs are refused."""
-        lim = self.limits
-        x = self._x
-        if not isinstance(state, VehicleState):
+        """Write the kernel inputs; return "" or the reason the inputs are refused.
+
+        Written for speed (it runs at the control rate): plain float work where numpy would
+        allocate, one vectorised range check of the whole state, reasons built only on refusal.
+        """
+        if type(state) is not VehicleState:
             return f"state is {type(state).__name__}, not VehicleState"
-        if not isinstance(setpoint, VelocitySetpoint):
+        if type(setpoint) is not VelocitySetpoint:
             return f"setpoint is {type(setpoint).__name__}, not VelocitySetpoint"
-        for name, n in (("position_m", 3), ("velocity_mps", 3), ("quat_wxyz", 4),
-                        ("angular_velocity_radps", 3)):
+        x = self._x
+        for name, sl, n in _STATE_VECTORS:
             a = np.asarray(getattr(state, name), dtype=float)
             if a.shape != (n,):
                 return f"state.{name}: shape {a.shape}, expected ({n},)"
-            x[_X[{"position_m": "p", "velocity_mps": "v", "quat_wxyz": "q",
-                  "angular_velocity_radps": "w"}[name]]] = a
-        x[_X["s"].start] = float(state.submerged_fraction)
-        wet = tuple(state.rotor_in_water)
+            x[sl] = a
+        x[13] = float(state.submerged_fraction)
+        wet = state.rotor_in_water
         if len(wet) != 4:
             return f"state.rotor_in_water: {len(wet)} entries, expected 4"
-        x[_X["wet"]] = [1.0 if bool(b) else 0.0 for b in wet]
-        if not (np.abs(x) <= self._x_bound).all() or not x[_X["s"].start] >= 0.0:
+        x[14:18] = [1.0 if b else 0.0 for b in wet]
+        if not (np.abs(x) <= self._x_bound).all() or not x[13] >= 0.0:
             return self._state_reason(x)
-        qn = math.sqrt(float(x[6] ** 2 + x[7] ** 2 + x[8] ** 2 + x[9] ** 2))
+        q = x[6:10]
+        qn = math.sqrt(float(q @ q))
+        lim = self.limits
         if abs(qn - 1.0) > lim.quat_norm_tol:
             return f"state.quat_wxyz: norm {qn:.6g} is not 1 (tolerance {lim.quat_norm_tol})"
 
-        sp = self._sp
         v = np.asarray(setpoint.velocity_mps, dtype=float)
         if v.shape != (3,):
             return f"setpoint.velocity_mps: shape {v.shape}, expected (3,)"
-        if np.isinf(v).any():
-            return "setpoint.velocity_mps: infinite component (NaN means hold, inf is refused)"
-        if (np.abs(v[~np.isnan(v)]) > lim.max_setpoint_speed_mps).any():
-            return (f"setpoint.velocity_mps: {v.tolist()} exceeds "
-                    f"{lim.max_setpoint_speed_mps} m/s per axis")
-        sp[_SP["v_sp"]] = np.where(np.isnan(v), 0.0, v)
+        vs = v.tolist()
+        vmax = lim.max_setpoint_speed_mps
+        for k, c in enumerate(vs):
+            if c != c:  # NaN: hold this axis
+                vs[k] = 0.0
+            elif math.isinf(c):
+                return "setpoint.velocity_mps: infinite component (NaN means hold, inf is refused)"
+            elif abs(c) > vmax:
+                return f"setpoint.velocity_mps: {v.tolist()} exceeds {vmax} m/s per axis"
         yaw, rate = float(setpoint.yaw_rad), float(setpoint.yaw_rate_radps)
         if math.isinf(yaw) or math.isinf(rate):
             return "setpoint yaw: infinite (NaN means unset)"
-        if not math.isnan(yaw):
+        if yaw == yaw:
             if abs(yaw) > lim.max_abs_yaw_rad:
                 return f"setpoint.yaw_rad: {yaw} beyond {lim.max_abs_yaw_rad} rad"
             mode, yaw_v, rate_v = 2.0, math.remainder(yaw, math.tau), 0.0
-        elif not math.isnan(rate):
+        elif rate == rate:
             if abs(rate) > lim.max_setpoint_yaw_rate_radps:
                 return (f"setpoint.yaw_rate_radps: {rate} beyond "
                         f"{lim.max_setpoint_yaw_rate_radps} rad/s")
@@ -291,8 +303,7 @@ class GeometricController:
         dt = float(dt_s)
         if not (lim.min_dt_s <= dt <= lim.max_dt_s):  # also refuses NaN
             return f"dt_s: {dt} outside [{lim.min_dt_s}, {lim.max_dt_s}] s"
-        i = _SP["yaw_mode"].start
-        sp[i:i + 5] = (mode, rate_v, yaw_v, 1.0 if self._need_reset else 0.0, dt)
+        self._sp[:] = (*vs, mode, rate_v, yaw_v, 1.0 if self._need_reset else 0.0, dt)
         return ""
 
     def _state_reason(self, x: np.ndarray) -> str:

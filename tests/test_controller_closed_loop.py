@@ -4,7 +4,8 @@
     .venv/bin/python tests/test_controller_closed_loop.py   # prints every figure below
 
 Figures asserted (bounds stated here, measured values in docs/controllers.md):
-- hover in air and depth hold underwater: drift < 5 cm over 10 s;
+- hover in air and depth hold underwater: drift < 5 cm over 10 s; a buoyancy the controller's
+  model lacks (0.28 N) is integrated out (final depth error < 5 mm);
 - 0.25 m/s forward step in air, and in water with the cruise preset (WATER_CRUISE_GAINS):
   overshoot < 20 %, steady-state error < 0.02 m/s, rise time (10-90 %) < 2 s;
   with the default water set (tilt limit 25 deg) the vehicle holds its depth and the speed it
@@ -12,11 +13,14 @@ Figures asserted (bounds stated here, measured values in docs/controllers.md):
 - dive from +1 m to -0.5 m and climb back out at 0.25 m/s, with and without 0.25 m/s forward:
   no contact, tilt < 30 deg, altitude error against the reference trajectory < 0.10 m while
   the hull is within 0.25 m of the surface;
-- OU wind in air (sigma 0.5 m/s, tau 2 s): hover position error RMS < 0.10 m, max < 0.30 m.
+- OU wind in air (sigma 0.5 m/s, tau 2 s), hovering, and cruising at 0.25 m/s into a 1 m/s
+  mean headwind: position error against the reference RMS < 0.10 m, max < 0.30 m, velocity
+  error RMS < 0.10 m/s.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from dataclasses import dataclass
@@ -28,6 +32,7 @@ pytest.importorskip("mujoco")
 
 from controllers.gains import WATER_CRUISE_GAINS, ControllerGains  # noqa: E402
 from controllers.geometric import GeometricController  # noqa: E402
+from controllers.params import DEFAULT_VEHICLE  # noqa: E402
 from controllers.types import VelocitySetpoint  # noqa: E402
 from sim.scenario import load_scenario  # noqa: E402
 from sim.simulator import SimConfig, Simulator  # noqa: E402
@@ -52,11 +57,14 @@ class Flight:
     water_z: float
 
 
-def fly(start, setpoint, duration_s, gains=None, wind=False, seed=0) -> Flight:
+def fly(start, setpoint, duration_s, gains=None, wind=False, seed=0, wind_mean=(0, 0, 0),
+        ctrl_params=None) -> Flight:
+    """ctrl_params: the VehicleParams the controller believes (default: the sim's own)."""
     scn = load_scenario("env1")
-    sim = Simulator(scn, SimConfig(control_hz=HZ, wind=wind, nav_sensors=False), seed=seed)
+    cfg = SimConfig(control_hz=HZ, wind=wind, wind_mean_mps=tuple(wind_mean), nav_sensors=False)
+    sim = Simulator(scn, cfg, seed=seed)
     sim.reset(position_m=start, yaw_rad=0.0)
-    ctrl = GeometricController(sim.p, gains=gains)
+    ctrl = GeometricController(ctrl_params or sim.p, gains=gains)
     dt = sim.dt_ctrl_s
     rows, sps, flags = [], [], {"contact": False, "valid": True}
 
@@ -133,6 +141,10 @@ def flight(name: str) -> Flight:
     return {
         "hover_air": lambda: fly((0, 0, 2.5), const([0, 0, 0]), 10.0),
         "hold_water": lambda: fly((0, 0, -1.0), const([0, 0, 0]), 10.0),
+        # The controller believes the vehicle neutral; the sim's is 1.5 % buoyant (0.28 N).
+        "hold_water_buoyancy_error": lambda: fly(
+            (0, 0, -1.0), const([0, 0, 0]), 20.0,
+            ctrl_params=dataclasses.replace(DEFAULT_VEHICLE, net_buoyancy_fraction=0.0)),
         "step_air": lambda: fly((-2, 0, 2.5), step_at(1.0, [V_STEP, 0, 0]), 9.0),
         "step_water_cruise": lambda: fly((-2, 0, -0.8), step_at(1.0, [V_STEP, 0, 0]), 12.0,
                                          gains=cruise),
@@ -140,6 +152,9 @@ def flight(name: str) -> Flight:
         "cross": lambda: fly((0, 0, 1.0), dive_and_climb(0.0), 17.0),
         "cross_forward": lambda: fly((-2.0, 0, 1.0), dive_and_climb(V_STEP), 17.0),
         "wind_hover": lambda: fly((0, 0, 2.5), const([0, 0, 0]), 30.0, wind=True, seed=1),
+        # 1 m/s mean headwind plus the gusts, cruising at 0.25 m/s.
+        "wind_forward": lambda: fly((-3.5, 0, 2.5), const([V_STEP, 0, 0]), 25.0, wind=True,
+                                    seed=2, wind_mean=(-1.0, 0.0, 0.0)),
     }[name]()
 
 
@@ -157,8 +172,16 @@ def crossing_error_m(f: Flight) -> float:
 
 
 def wind_figures(f: Flight) -> tuple[float, float]:
-    err = np.linalg.norm(f.p - f.p[0], axis=1)
+    """RMS and max of the 3-D position error against the reference trajectory."""
+    tau = ControllerGains().air.velocity_tau_s
+    ref = np.stack([reference_trajectory(f, f.p[0, i], i, tau) for i in range(3)], axis=1)
+    err = np.linalg.norm(f.p - ref, axis=1)
     return float(np.sqrt(np.mean(err**2))), float(err.max())
+
+
+def wind_velocity_rms(f: Flight) -> float:
+    m = f.t > 3.0  # after the start-up transient
+    return float(np.sqrt(np.mean(np.sum((f.v[m] - f.sp[m]) ** 2, axis=1))))
 
 
 # --- tests ----------------------------------------------------------------------------------
@@ -171,6 +194,16 @@ def test_hover_and_depth_hold_drift_under_5_cm(name):
     assert drift_m(f) < 0.05
     expected_medium = 1.0 if name == "hold_water" else 0.0
     assert (f.water == expected_medium).all()
+
+
+def test_integral_removes_a_buoyancy_model_error():
+    """A 0.28 N buoyancy the model does not know would leave 0.28 / k_z = 4.7 cm of depth error
+    under P/D control alone; the integral takes it out."""
+    f = flight("hold_water_buoyancy_error")
+    assert f.all_valid and not f.contact
+    dz = f.p[:, 2] - f.p[0, 2]
+    assert dz.max() < 0.05  # the transient peak stays under the P/D offset
+    assert abs(dz[f.t > f.t[-1] - 2.0].mean()) < 0.005
 
 
 @pytest.mark.parametrize("name", ["step_air", "step_water_cruise"])
@@ -210,11 +243,13 @@ def test_surface_crossing_down_and_up(name):
     assert crossing_error_m(f) < CROSS_ALT_BOUND_M
 
 
-def test_wind_tracking_error_stays_bounded():
-    f = flight("wind_hover")
+@pytest.mark.parametrize("name", ["wind_hover", "wind_forward"])
+def test_wind_tracking_error_stays_bounded(name):
+    f = flight(name)
     assert f.all_valid and not f.contact
     rms, mx = wind_figures(f)
     assert rms < 0.10 and mx < 0.30, (rms, mx)
+    assert wind_velocity_rms(f) < 0.10
 
 
 # --- the report -----------------------------------------------------------------------------
@@ -224,6 +259,9 @@ def report() -> dict:
     out = {}
     for name in ("hover_air", "hold_water"):
         out[f"{name}_drift_m"] = drift_m(flight(name))
+    f = flight("hold_water_buoyancy_error")
+    out["buoyancy_error_peak_m"] = float(np.max(f.p[:, 2] - f.p[0, 2]))
+    out["buoyancy_error_final_m"] = float(np.mean(f.p[f.t > f.t[-1] - 2.0, 2] - f.p[0, 2]))
     for name in ("step_air", "step_water_cruise"):
         for k, v in step_metrics(flight(name), 1.0, V_STEP).items():
             out[f"{name}_{k}"] = v
@@ -236,8 +274,10 @@ def report() -> dict:
         out[f"{name}_alt_error_m"] = crossing_error_m(f)
         out[f"{name}_max_tilt_deg"] = float(f.tilt_deg.max())
         out[f"{name}_contact"] = f.contact
-    rms, mx = wind_figures(flight("wind_hover"))
-    out["wind_hover_rms_m"], out["wind_hover_max_m"] = rms, mx
+    for name in ("wind_hover", "wind_forward"):
+        rms, mx = wind_figures(flight(name))
+        out[f"{name}_rms_m"], out[f"{name}_max_m"] = rms, mx
+        out[f"{name}_velocity_rms_mps"] = wind_velocity_rms(flight(name))
     return out
 
 

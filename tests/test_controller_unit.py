@@ -80,11 +80,14 @@ def test_drag_feedforward_is_the_model_drag_at_the_reference_velocity(s):
     f_med, _ = MODEL["medium_wrench_fn"](st.quat_wxyz, v, np.zeros(3), s, np.zeros(3), P)
     f_med = np.asarray(f_med).ravel()
     # No velocity error; the reference has moved v dt ahead during the step. The asked force
-    # is the position feedback plus exactly minus the medium's force (drag, gravity, buoyancy).
+    # is the position feedback (P and one step of I) plus exactly minus the medium's force
+    # (drag, gravity, buoyancy).
     np.testing.assert_allclose(status.velocity_error_mps, 0.0, atol=1e-15)
     np.testing.assert_allclose(status.position_error_m, -v * DT, atol=1e-15)
-    kx = np.asarray(ControllerGains().air.position_gain_npm)  # same in both default sets
-    np.testing.assert_allclose(status.force_des_n, kx * v * DT - f_med, atol=1e-9)
+    g = ControllerGains().water if s > 0.5 else ControllerGains().air
+    kx, ki = np.asarray(g.position_gain_npm), np.asarray(g.integral_gain_npms)
+    expected = kx * v * DT + ki * v * DT * DT - f_med
+    np.testing.assert_allclose(status.force_des_n, expected, atol=1e-12)
 
 
 def test_attitude_error_gives_a_restoring_torque():
