@@ -18,6 +18,7 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from controllers.layout import Layout
+from controllers.params import DEFAULT_VEHICLE, VehicleParams
 
 
 def _p(default, unit: str, lo: float, hi: float, doc: str):
@@ -76,22 +77,36 @@ class GainSet:
 
 AUTHORS_AIR_GAINS = GainSet()  # the authors' P/D gains, plus our small integral
 
-# Water: the same structure, retuned for the water physics (docs/controllers.md, "Tuning"):
-# the added mass (about +30 % in surge/sway, +100 % in heave) and the strong drag damp the
-# translation, the added inertia and angular damping slow the attitude; the thrust axis of a
-# nearly neutral vehicle must pass through the vertical when the thrust reverses, hence the ramp.
-DEFAULT_WATER_GAINS = GainSet(
-    position_gain_npm=(4.0, 4.0, 6.0),
-    velocity_gain_nspm=(4.7, 4.7, 4.7),
-    integral_gain_npms=(0.5, 0.5, 1.0),
-    attitude_gain_nmprad=(2.0, 2.3, 0.15),
-    rate_gain_nmsprad=(0.4, 0.52, 0.18),
-    max_tilt_deg=25.0,
-    velocity_tau_s=0.5,
-    tilt_ramp_force_n=0.3,
-    max_yaw_rate_radps=1.0,
-)
+def water_gains_for(p: VehicleParams, air: GainSet = AUTHORS_AIR_GAINS) -> GainSet:
+    """The water set: the air set scaled so each loop keeps its air bandwidth underwater.
 
+    Fully submerged, the vehicle is heavier by its added mass (about +30 % in surge and sway,
+    +100 % in heave) and its roll/pitch/yaw inertia grows by the added inertia, so the force
+    gains (P, I, D) scale per axis by (m + m_a) / m and the torque gains by (J + J_a) / J. The
+    drag and angular damping of water add damping on top. Water-specific: a 25 deg tilt limit
+    (the sonar keeps looking ahead, and a hull near the surface stays level), a thrust-axis ramp
+    below 0.3 N of vertical force (the thrust reverses near neutral buoyancy), and an integral
+    base of (0.5, 0.5, 1.0) N/(m s) before scaling (buoyancy errors are vertical).
+    """
+    m_ratio = [(p.mass_kg + a) / p.mass_kg for a in p.added_mass_kg]
+    j_ratio = [(j + a) / j for j, a in zip(p.inertia_kgm2, p.added_inertia_kgm2, strict=True)]
+
+    def sc(v, r):
+        return tuple(float(x * k) for x, k in zip(v, r, strict=True))
+
+    return dataclasses.replace(
+        air,
+        position_gain_npm=sc(air.position_gain_npm, m_ratio),
+        velocity_gain_nspm=sc(air.velocity_gain_nspm, m_ratio),
+        integral_gain_npms=sc((0.5, 0.5, 1.0), m_ratio),
+        attitude_gain_nmprad=sc(air.attitude_gain_nmprad, j_ratio),
+        rate_gain_nmsprad=sc(air.rate_gain_nmsprad, j_ratio),
+        max_tilt_deg=25.0,
+        tilt_ramp_force_n=0.3,
+    )
+
+
+DEFAULT_WATER_GAINS = water_gains_for(DEFAULT_VEHICLE)
 
 # Water "cruise" (Loon-Copter style): the same set with the thrust axis allowed to lean to
 # 85 deg. A nearly neutral quadrotor holding depth can push horizontally only with the
@@ -120,6 +135,12 @@ class ControllerGains:
         "forward only, and a thrust axis needs a thrust)")
     reverse_hysteresis_n: float = _p(
         0.2, "N", 0.0, 20.0, "vertical force past zero before a reversible thrust changes sign")
+
+    @classmethod
+    def for_vehicle(cls, p: VehicleParams, **overrides) -> ControllerGains:
+        """Defaults with the water set scaled for this vehicle's added mass and inertia."""
+        overrides.setdefault("water", water_gains_for(p))
+        return cls(**overrides)
 
     def __post_init__(self) -> None:
         if not isinstance(self.air, GainSet) or not isinstance(self.water, GainSet):

@@ -172,7 +172,7 @@ class GeometricController:
         lib_path=None,
     ):
         self.params = params
-        self.gains = gains if gains is not None else ControllerGains()
+        self.gains = gains if gains is not None else ControllerGains.for_vehicle(params)
         self.limits = limits if limits is not None else InputLimits()
         if not isinstance(self.gains, ControllerGains) or not isinstance(self.limits, InputLimits):
             raise TypeError("gains must be ControllerGains and limits InputLimits")

@@ -308,3 +308,22 @@ def test_controllers_import_only_numpy_and_casadi():
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_water_gains_keep_the_air_loop_bandwidths():
+    """k / (effective mass) and k / (effective inertia) are the same in both sets, so every
+    loop's natural frequency is unchanged underwater (added mass and inertia included)."""
+    from controllers.gains import water_gains_for
+
+    p = DEFAULT_VEHICLE
+    air = ControllerGains().air
+    wat = water_gains_for(p)
+    for i in range(3):
+        m_air, m_wat = p.mass_kg, p.mass_kg + p.added_mass_kg[i]
+        j_air, j_wat = p.inertia_kgm2[i], p.inertia_kgm2[i] + p.added_inertia_kgm2[i]
+        assert wat.position_gain_npm[i] / m_wat == pytest.approx(air.position_gain_npm[i] / m_air)
+        assert wat.velocity_gain_nspm[i] / m_wat == pytest.approx(air.velocity_gain_nspm[i] / m_air)
+        assert wat.attitude_gain_nmprad[i] / j_wat == pytest.approx(air.attitude_gain_nmprad[i] / j_air)
+        assert wat.rate_gain_nmsprad[i] / j_wat == pytest.approx(air.rate_gain_nmsprad[i] / j_air)
+    heavy = dataclasses.replace(p, mass_kg=3.0)
+    assert GeometricController(heavy).gains.water == water_gains_for(heavy)
