@@ -55,13 +55,14 @@ class Flight:
     contact: bool
     all_valid: bool
     water_z: float
+    dt_s: float
 
 
 def fly(start, setpoint, duration_s, gains=None, wind=False, seed=0, wind_mean=(0, 0, 0),
-        ctrl_params=None) -> Flight:
+        ctrl_params=None, hz=None) -> Flight:
     """ctrl_params: the VehicleParams the controller believes (default: the sim's own)."""
     scn = load_scenario("env1")
-    cfg = SimConfig(control_hz=HZ, wind=wind, wind_mean_mps=tuple(wind_mean), nav_sensors=False)
+    cfg = SimConfig(control_hz=hz or HZ, wind=wind, wind_mean_mps=tuple(wind_mean), nav_sensors=False)
     sim = Simulator(scn, cfg, seed=seed)
     sim.reset(position_m=start, yaw_rad=0.0)
     ctrl = GeometricController(ctrl_params or sim.p, gains=gains)
@@ -87,13 +88,13 @@ def fly(start, setpoint, duration_s, gains=None, wind=False, seed=0, wind_mean=(
         sps.append(np.nan_to_num(setpoint(sim.time_s).velocity_mps))
     a = np.asarray(rows)
     return Flight(a[:, 0], a[:, 1:4], a[:, 4:7], a[:, 7], a[:, 8], a[:, 9], np.asarray(sps),
-                  flags["contact"], flags["valid"], scn.tank.water_z)
+                  flags["contact"], flags["valid"], scn.tank.water_z, dt)
 
 
 def reference_trajectory(f: Flight, p0: float, axis: int, tau_s: float) -> np.ndarray:
     """The intended path on one axis: the setpoint through the documented first-order velocity
     model (time constant tau_s), integrated from p0. Computed here, not read from the controller."""
-    dt = 1.0 / HZ
+    dt = f.dt_s
     a = 1.0 - math.exp(-dt / tau_s)
     v, p, out = 0.0, p0, []
     for vs in f.sp[:, axis]:
@@ -151,6 +152,7 @@ def flight(name: str) -> Flight:
         "step_water_default": lambda: fly((-2, 0, -0.8), step_at(1.0, [V_STEP, 0, 0]), 12.0),
         "cross": lambda: fly((0, 0, 1.0), dive_and_climb(0.0), 17.0),
         "cross_forward": lambda: fly((-2.0, 0, 1.0), dive_and_climb(V_STEP), 17.0),
+        "cross_forward_500hz": lambda: fly((-2.0, 0, 1.0), dive_and_climb(V_STEP), 17.0, hz=500),
         "wind_hover": lambda: fly((0, 0, 2.5), const([0, 0, 0]), 30.0, wind=True, seed=1),
         # 1 m/s mean headwind plus the gusts, cruising at 0.25 m/s.
         "wind_forward": lambda: fly((-3.5, 0, 2.5), const([V_STEP, 0, 0]), 25.0, wind=True,
@@ -232,7 +234,7 @@ def test_default_water_set_holds_depth_and_speed_is_the_tilt_limited_one():
     assert 0.02 < v_end < 0.10
 
 
-@pytest.mark.parametrize("name", ["cross", "cross_forward"])
+@pytest.mark.parametrize("name", ["cross", "cross_forward", "cross_forward_500hz"])
 def test_surface_crossing_down_and_up(name):
     f = flight(name)
     assert f.all_valid
@@ -269,7 +271,7 @@ def report() -> dict:
     f = flight("step_water_default")
     out["step_water_default_speed_mps"] = float(f.v[f.t > f.t[-1] - 2.0, 0].mean())
     out["step_water_default_max_tilt_deg"] = float(f.tilt_deg.max())
-    for name in ("cross", "cross_forward"):
+    for name in ("cross", "cross_forward", "cross_forward_500hz"):
         f = flight(name)
         out[f"{name}_alt_error_m"] = crossing_error_m(f)
         out[f"{name}_max_tilt_deg"] = float(f.tilt_deg.max())
