@@ -5,6 +5,12 @@ One control tick: read the state -> call the inner-loop hook (a controller retur
 speed commands) -> motor lag and per-rotor medium -> thrust to the actuators, buoyancy, drag and
 wind to xfrc_applied, added mass to the armature -> mj_step(nstep = physics steps per tick) ->
 sample the navigation sensors that are due.
+
+Two implementations of that tick, with the same physics: the numpy reference (_tick, in this
+file, on the functions of sim.medium) and the C kernel of sim.fast, which runs a whole step(...)
+of ticks per call (and, with a sim.fast.ControllerHook, the geometric controller's generated C
+inside it). SimConfig.backend picks one ("auto": the kernel when it is built). Both give the
+same trajectories to rounding (tests/test_sim_fast.py); see docs/performance.md.
 """
 
 from __future__ import annotations
@@ -19,6 +25,8 @@ import numpy as np
 from controllers.params import DEFAULT_VEHICLE, RHO_AIR_KGPM3, VehicleParams
 from controllers.types import RotorCommand, VehicleState
 from sim import medium
+from sim.fast import hook as fast_hook
+from sim.fast import loader as fast
 from sim.measurements import Measurement
 from sim.model import PHYSICS_DT_S, build_model
 from sim.nav_sensors import NavSensors
@@ -41,6 +49,9 @@ class SimConfig:
     nav_sensors: bool = True  # IMU, positioning, USBL, depth, baro messages
     sensor_noise: bool = True  # False: ranges exact (for analytic checks)
     params: VehicleParams = field(default=DEFAULT_VEHICLE)
+    # "auto": the C kernel of sim.fast when built (HUAUV_SIM_BACKEND overrides), "c": the kernel
+    # or an error, "numpy": the reference path.
+    backend: str = "auto"
 
     def physics_steps_per_tick(self) -> int:
         k = 1.0 / (self.control_hz * PHYSICS_DT_S)
@@ -77,12 +88,27 @@ class Simulator:
         self._rot = np.zeros(9)
         self._controller: Controller | None = None
         self._frozen: np.ndarray | None = None
+        self._fast = self._make_fast(config.backend)
+        self.backend = "numpy" if self._fast is None else "c"
         self.seed(seed)
         self.reset()
 
     # -- lifecycle -----------------------------------------------------------------------
     def seed(self, seed: int) -> None:
         self.rng = np.random.default_rng(seed)
+        # The wind gusts draw from their own stream (child of the same seed), so the gust
+        # sequence does not depend on how many sensor samples were drawn in between.
+        self._wind_rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0])
+
+    def _make_fast(self, backend: str) -> fast.FastKernel | None:
+        if backend not in ("auto", "c", "numpy"):
+            raise ValueError(f"backend must be 'auto', 'c' or 'numpy', got {backend!r}")
+        if backend == "auto":
+            backend = fast.backend_request()
+        if backend == "numpy":
+            return None
+        lib = fast.load_library(required=backend == "c")
+        return None if lib is None else fast.FastKernel(lib, self)
 
     def reset(
         self,
@@ -139,6 +165,9 @@ class Simulator:
                 f"step duration {duration_s} s must be a whole number of control periods "
                 f"({self.dt_ctrl_s} s)"
             )
+        if self._fast is not None:
+            self._fast_ticks(int(round(n)))
+            return
         for _ in range(int(round(n))):
             self._tick()
 
@@ -188,7 +217,7 @@ class Simulator:
         self.submerged_fraction = frac
         hub_z = pos[2] + R[2] @ self._rotor_pos_b
         self.rotor_water = medium.rotor_water_fraction(hub_z, self.water_z)
-        wind = self.wind.step(self.dt_ctrl_s, self.rng) if self.config.wind else self.wind.mean
+        wind = self.wind.step(self.dt_ctrl_s, self._wind_rng) if self.config.wind else self.wind.mean
         fb, tb = medium.buoyancy_wrench(p, frac, centroid, pos, R)
         fd, td = medium.drag_wrench(p, frac, R, d.qvel[0:3], d.qvel[3:6], wind, self.current)
         self.buoyancy_n = fb
@@ -196,6 +225,80 @@ class Simulator:
         d.xfrc_applied[self.body_id, 3:6] = tb + td
         self.m.dof_armature[0:3] = frac * np.asarray(p.added_mass_kg)
         self.m.dof_armature[3:6] = frac * np.asarray(p.added_inertia_kgm2)
+
+    # -- the C kernel (sim.fast): the same ticks as _tick ---------------------------------
+    def _fast_pack(self) -> np.ndarray:
+        st = self._fast.state
+        S = fast.STATE
+        st[S["rotor_speed"]] = self.rotor_speed_radps
+        st[S["rotor_cmd"]] = self.rotor_cmd_radps
+        st[S["frac"]] = self.submerged_fraction
+        st[S["rotor_water"]] = self.rotor_water
+        w = self.wind
+        on = bool(self.config.wind)
+        st[S["wind_on"]] = 1.0 if on else 0.0
+        st[S["wind_mean"]] = w.mean
+        if on:
+            st[S["wind"]] = w.state
+            st[S["wind_e"]], st[S["wind_noise"]] = fast.ou_factors(self.dt_ctrl_s, w.sigma, w.tau_s)
+        st[S["current"]] = self.current
+        if self._frozen is not None:
+            st[S["frozen"]] = 1.0
+            st[S["frozen_qpos"]] = self._frozen
+        else:
+            st[S["frozen"]] = 0.0
+        st[S["contact"]] = 0.0
+        return st
+
+    def _fast_unpack(self, st: np.ndarray, ticks: int) -> None:
+        S = fast.STATE
+        self.rotor_speed_radps = st[S["rotor_speed"]].copy()
+        self.rotor_cmd_radps = st[S["rotor_cmd"]].copy()
+        self.thrust_n = st[S["thrust"]].copy()
+        self.buoyancy_n = st[S["buoyancy"]].copy()
+        self.submerged_fraction = float(st[S["frac"]])
+        self.rotor_water = st[S["rotor_water"]].copy()
+        self._rot[:] = st[S["rot"]]
+        if self.config.wind:
+            self.wind.state = st[S["wind"]].copy()
+        if st[S["contact"]]:
+            self.contact_seen = True
+        self.tick += ticks
+
+    def _fast_nav(self, rec: np.ndarray, first_tick: int) -> None:
+        R = fast.REC
+        sample, out = self.nav.sample, self.measurements
+        for i, r in enumerate(rec):
+            out.extend(sample(first_tick + i + 1, float(r[0]), r[R["qpos"]][0:3], r[R["qpos"]][3:7],
+                              r[R["rot"]].reshape(3, 3), r[R["omega"]], r[R["acc"]]))
+
+    def _fast_ticks(self, n: int) -> None:
+        k = self._fast
+        hook = self._controller
+        binding = None
+        if isinstance(hook, fast_hook.ControllerHook):
+            binding = hook.bind(self.state())
+        if hook is not None and binding is None:  # a Python inner loop: one tick per call
+            for _ in range(n):
+                cmd = hook(self.state(), float(self.d.time))
+                self.rotor_cmd_radps = np.asarray(cmd.rotor_speed_radps, dtype=float)
+                self._fast_run(k, 1, None)
+            return
+        self._fast_run(k, n, binding, hook)
+
+    def _fast_run(self, k: fast.FastKernel, n: int, binding, hook=None) -> None:
+        st = self._fast_pack()
+        normals = self._wind_rng.standard_normal((n, 3)) if self.config.wind else None
+        rec = np.empty((n, fast.REC_SIZE)) if self.nav is not None else None
+        first = self.tick
+        done = k.run(n, binding, normals, rec)
+        if binding is not None:
+            hook.unbind(binding)
+        self._fast_unpack(st, done)
+        if rec is not None:
+            self._fast_nav(rec[:done], first)
+        if done != n:
+            raise fast.FastKernelError("the controller's generated function returned an error")
 
     # -- reading -------------------------------------------------------------------------
     def state(self) -> VehicleState:

@@ -1,0 +1,361 @@
+/* huauv fast simulator kernel: N control ticks of sim.simulator.Simulator in one call.
+ *
+ * Each tick does, in the order of Simulator._tick (the numpy reference in sim/medium.py):
+ *   [inner-loop controller: the CasADi-generated huauv_ctrl_step, when bound]
+ *   rotors: per-medium speed limits, exact asymmetric first-order motor lag with density-scaled
+ *           spin-down, thrust = k_f(rho) * mean(w|w|) -> d->ctrl
+ *   mj_step x n_sub through libmujoco
+ *   contact flag, freeze hold
+ *   medium for the next tick: submersion over the hull grid, buoyancy at the submerged centroid
+ *           + cob offset, blended drag and angular damping, OU wind, added mass as armature,
+ *           binary per-rotor medium at the hub
+ *   [record the per-tick truth the navigation sensors need]
+ *
+ * Constants that numpy computes with its own exp/sqrt (motor lag factors, speed limits, thrust
+ * factors, OU factors) are computed in Python with the reference expressions and passed in, so
+ * the C arithmetic is the same sequence of IEEE operations wherever numpy's is known. Compiled
+ * without -ffast-math and without FP contraction.
+ */
+#include <math.h>
+#include <string.h>
+
+#include <mujoco/mujoco.h>
+
+#define HUAUV_FAST_ABI 4
+#define NGRID_MAX 512
+
+/* ---- constants, set once per Simulator (Python: sim.fast.loader.Params) ---- */
+typedef struct {
+  int n_sub;
+  int body_id;
+  int ngrid;
+  int pad_;
+  double water_z;
+  double cell_h;          /* grid cell height, m */
+  double full_buoyancy;   /* N */
+  double cob_h;           /* m */
+  double grid[3 * NGRID_MAX]; /* (3, ngrid) row-major, body frame */
+  double rotor_pos[12];   /* (3, 4) row-major, body frame */
+  double drag[2][4][3];   /* [air, water][lin, quad, ang_lin, ang_quad][axis] */
+  double added_mass[3];
+  double added_inertia[3];
+  double lo[2], hi[2];    /* signed speed limits [air, water] */
+  double thrust_k[2];     /* k_f_air * (rho / rho_air) [air, water] */
+  double spin_scale[2];   /* sqrt(rho_air / rho), only for reference */
+  /* motor lag factors per branch: 0 speeding up, 1 slowing in air, 2 slowing in water */
+  double e1[3], k1[3], k2[3], emid[3];
+} Params;
+
+/* ---- the simulator's dynamic state (Python: sim.fast.loader.STATE) ---- */
+enum {
+  S_ROTOR_SPEED = 0,  /* 4 */
+  S_ROTOR_CMD = 4,    /* 4 */
+  S_THRUST = 8,       /* 4 */
+  S_BUOY = 12,        /* 3 */
+  S_FRAC = 15,        /* 1 */
+  S_ROTOR_WATER = 16, /* 4 */
+  S_ROT = 20,         /* 9 */
+  S_WIND = 29,        /* 3: OU state (or the mean when wind is off) */
+  S_WIND_MEAN = 32,   /* 3 */
+  S_WIND_E = 35,      /* exp(-dt / tau) */
+  S_WIND_NOISE = 36,  /* sigma sqrt(1 - e^2) */
+  S_WIND_ON = 37,
+  S_CURRENT = 38,     /* 3 */
+  S_FROZEN = 41,      /* flag */
+  S_FROZEN_QPOS = 42, /* 7 */
+  S_CONTACT = 49,     /* contact seen flag (sticky) */
+  S_SIZE = 50
+};
+
+/* per-tick record for the navigation sensors */
+enum { R_TIME = 0, R_QPOS = 1, R_ROT = 8, R_OMEGA = 17, R_ACC = 20, R_SIZE = 23 };
+
+typedef int (*casadi_fn)(const double** arg, double** res, long long* iw, double* w, int mem);
+
+/* ---- a bound GeometricController (Python: sim.fast.loader.CtrlBinding) ---- */
+typedef struct {
+  casadi_fn fn;
+  const double** arg;
+  double** res;
+  long long* iw;
+  double* w;
+  double* x;        /* state input (18) */
+  double* sp;       /* setpoint input; sp[reset_idx] is the reset flag */
+  double* mem;      /* memory input */
+  double* w_out;    /* rotor speed output (4) */
+  double* mem_out;  /* memory output */
+  const double* x_bound; /* |x_i| <= x_bound_i, else invalid */
+  long long nx;
+  long long nmem;
+  long long reset_idx;
+  long long need_reset; /* in/out */
+  double quat_tol;
+  double last_cmd[4];   /* in/out: the last valid command */
+  long long n_invalid;  /* out: ticks refused (state out of range, non-finite output) */
+  long long n_calls;    /* out */
+} CtrlBinding;
+
+int huauv_fast_abi(void) { return HUAUV_FAST_ABI; }
+int huauv_fast_sizeof_params(void) { return (int)sizeof(Params); }
+int huauv_fast_sizeof_ctrl(void) { return (int)sizeof(CtrlBinding); }
+int huauv_fast_state_size(void) { return S_SIZE; }
+int huauv_fast_record_size(void) { return R_SIZE; }
+int huauv_fast_mj_version(void) { return mj_version(); }
+
+static inline double clip(double x, double lo, double hi) {
+  /* numpy's clip: NaN passes through */
+  return x < lo ? lo : (x > hi ? hi : x);
+}
+
+static inline double sign(double x) {
+  return x > 0.0 ? 1.0 : (x < 0.0 ? -1.0 : (x == 0.0 ? 0.0 : x));
+}
+
+/* numpy's pairwise summation for a contiguous float64 array (n <= 128 branch and below) */
+static double np_sum(const double* a, int n) {
+  if (n < 8) {
+    double r = 0.0;
+    for (int i = 0; i < n; i++) r += a[i];
+    return r;
+  }
+  if (n <= 128) {
+    double r[8];
+    int i;
+    for (int j = 0; j < 8; j++) r[j] = a[j];
+    for (i = 8; i < n - (n % 8); i += 8)
+      for (int j = 0; j < 8; j++) r[j] += a[i + j];
+    double res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
+    for (; i < n; i++) res += a[i];
+    return res;
+  }
+  int n2 = n / 2;
+  n2 -= n2 % 8;
+  return np_sum(a, n2) + np_sum(a + n2, n - n2);
+}
+
+/* controller: returns 0 ok, 1 kernel error */
+static int controller_tick(const mjData* d, double* st, CtrlBinding* c) {
+  double* x = c->x;
+  const double* qpos = d->qpos;
+  const double* qvel = d->qvel;
+  x[0] = qpos[0]; x[1] = qpos[1]; x[2] = qpos[2];
+  x[3] = qvel[0]; x[4] = qvel[1]; x[5] = qvel[2];
+  x[6] = qpos[3]; x[7] = qpos[4]; x[8] = qpos[5]; x[9] = qpos[6];
+  x[10] = qvel[3]; x[11] = qvel[4]; x[12] = qvel[5];
+  x[13] = st[S_FRAC];
+  for (int i = 0; i < 4; i++) x[14 + i] = st[S_ROTOR_WATER + i] > 0.5 ? 1.0 : 0.0;
+  int valid = x[13] >= 0.0;
+  for (long long i = 0; i < c->nx; i++)
+    if (!(fabs(x[i]) <= c->x_bound[i])) valid = 0;
+  if (valid) {
+    double qn = sqrt(x[6] * x[6] + x[7] * x[7] + x[8] * x[8] + x[9] * x[9]);
+    if (fabs(qn - 1.0) > c->quat_tol) valid = 0;
+  }
+  if (valid) {
+    c->sp[c->reset_idx] = c->need_reset ? 1.0 : 0.0;
+    c->n_calls++;
+    if (c->fn(c->arg, c->res, c->iw, c->w, 0)) return 1;
+    for (int i = 0; i < 4; i++)
+      if (!isfinite(c->w_out[i])) valid = 0;
+    for (long long i = 0; i < c->nmem; i++)
+      if (!isfinite(c->mem_out[i])) valid = 0;
+  }
+  if (valid) {
+    memcpy(c->mem, c->mem_out, sizeof(double) * (size_t)c->nmem);
+    c->need_reset = 0;
+    for (int i = 0; i < 4; i++) c->last_cmd[i] = c->w_out[i];
+  } else {
+    c->n_invalid++;
+  }
+  for (int i = 0; i < 4; i++) st[S_ROTOR_CMD + i] = c->last_cmd[i];
+  return 0;
+}
+
+/* Simulator._apply_rotors / medium.motor_step */
+static void apply_rotors(const Params* P, mjData* d, double* st) {
+  for (int i = 0; i < 4; i++) {
+    int wet = st[S_ROTOR_WATER + i] > 0.5; /* rotor_water is exactly 0 or 1 */
+    double lo = P->lo[wet], hi = P->hi[wet];
+    double w_cmd = clip(st[S_ROTOR_CMD + i], lo, hi);
+    double w0 = clip(st[S_ROTOR_SPEED + i], lo, hi);
+    int up = fabs(w_cmd) > fabs(w0);
+    int b = up ? 0 : 1 + wet;
+    double k1 = P->k1[b], k2 = P->k2[b];
+    double a = w0 - w_cmd;
+    double w1 = w_cmd + a * P->e1[b];
+    double mean_sq = w_cmd * w_cmd + 2.0 * w_cmd * a * k1 + a * a * k2;
+    double signed_sq;
+    if (w0 * w_cmd >= 0.0) {
+      signed_sq = sign(w_cmd + w0) * mean_sq;
+    } else {
+      double mid = w_cmd + a * P->emid[b];
+      signed_sq = mid * fabs(mid);
+    }
+    st[S_ROTOR_SPEED + i] = w1;
+    double thrust = P->thrust_k[wet] * signed_sq;
+    st[S_THRUST + i] = thrust;
+    d->ctrl[i] = thrust;
+  }
+}
+
+/* Simulator._update_medium */
+static void update_medium(const Params* P, const mjModel* m, mjData* d, double* st,
+                          const double* wind_normal) {
+  const double* pos = d->qpos;
+  double* R = st + S_ROT;
+  mju_quat2Mat(R, d->qpos + 3);
+
+  /* submersion */
+  const int n = P->ngrid;
+  const double* gx = P->grid;
+  const double* gy = P->grid + n;
+  const double* gz = P->grid + 2 * n;
+  double w[NGRID_MAX];
+  double px[NGRID_MAX], py[NGRID_MAX], pz[NGRID_MAX];
+  double az = fabs(R[8]);
+  double h = P->cell_h * (az > 0.3 ? az : 0.3) + 1e-9;
+  for (int j = 0; j < n; j++) {
+    px[j] = R[0] * gx[j] + R[1] * gy[j] + R[2] * gz[j];
+    py[j] = R[3] * gx[j] + R[4] * gy[j] + R[5] * gz[j];
+    pz[j] = R[6] * gx[j] + R[7] * gy[j] + R[8] * gz[j];
+    double z = pz[j] + pos[2];
+    w[j] = clip((P->water_z - (z - h / 2.0)) / h, 0.0, 1.0);
+  }
+  double total = np_sum(w, n);
+  double frac = total / (double)n;
+  double cx = pos[0], cy = pos[1], cz = pos[2];
+  if (total <= 0.0) {
+    frac = 0.0;
+  } else {
+    double sx = 0.0, sy = 0.0, sz = 0.0;
+    for (int j = 0; j < n; j++) {
+      sx += px[j] * w[j];
+      sy += py[j] * w[j];
+      sz += pz[j] * w[j];
+    }
+    cx = pos[0] + sx / total;
+    cy = pos[1] + sy / total;
+    cz = pos[2] + sz / total;
+  }
+  st[S_FRAC] = frac;
+
+  /* binary per-rotor medium at the hub */
+  for (int i = 0; i < 4; i++) {
+    double hz = pos[2] + (R[6] * P->rotor_pos[i] + R[7] * P->rotor_pos[4 + i] +
+                          R[8] * P->rotor_pos[8 + i]);
+    st[S_ROTOR_WATER + i] = hz < P->water_z ? 1.0 : 0.0;
+  }
+
+  /* wind: the OU state steps when on; when off the mean blows and the state is untouched */
+  const double* wind = st + S_WIND_MEAN;
+  if (st[S_WIND_ON] != 0.0 && wind_normal) {
+    double* ou = st + S_WIND;
+    for (int k = 0; k < 3; k++) {
+      double mean = st[S_WIND_MEAN + k];
+      ou[k] = mean + (ou[k] - mean) * st[S_WIND_E] + st[S_WIND_NOISE] * wind_normal[k];
+    }
+    wind = ou;
+  }
+
+  /* buoyancy */
+  double fb = frac * P->full_buoyancy;
+  double tb[3] = {0.0, 0.0, 0.0};
+  if (frac > 0.0) {
+    double rx = cx + R[2] * P->cob_h - pos[0];
+    double ry = cy + R[5] * P->cob_h - pos[1];
+    /* cross(r, (0, 0, fb)) = (ry fb - rz 0, rz 0 - rx fb, rx 0 - ry 0) */
+    double rz = cz + R[8] * P->cob_h - pos[2];
+    tb[0] = ry * fb - rz * 0.0;
+    tb[1] = rz * 0.0 - rx * fb;
+    tb[2] = rx * 0.0 - ry * 0.0;
+  }
+  st[S_BUOY + 0] = 0.0;
+  st[S_BUOY + 1] = 0.0;
+  st[S_BUOY + 2] = fb;
+
+  /* drag (body frame), blended */
+  const double* vel = d->qvel;
+  const double* om = d->qvel + 3;
+  const double* cur = st + S_CURRENT;
+  double va[3], vw[3], rel_a[3], rel_w[3];
+  for (int k = 0; k < 3; k++) {
+    rel_a[k] = vel[k] - wind[k];
+    rel_w[k] = vel[k] - cur[k];
+  }
+  for (int k = 0; k < 3; k++) {
+    va[k] = R[k] * rel_a[0] + R[3 + k] * rel_a[1] + R[6 + k] * rel_a[2];
+    vw[k] = R[k] * rel_w[0] + R[3 + k] * rel_w[1] + R[6 + k] * rel_w[2];
+  }
+  double fbody[3], tbody[3];
+  const double one_m = 1.0 - frac;
+  for (int k = 0; k < 3; k++) {
+    const double(*A)[3] = P->drag[0];
+    const double(*W)[3] = P->drag[1];
+    double fa = -(A[0][k] * va[k] + A[1][k] * fabs(va[k]) * va[k]);
+    double fw = -(W[0][k] * vw[k] + W[1][k] * fabs(vw[k]) * vw[k]);
+    double ta = -(A[2][k] * om[k] + A[3][k] * fabs(om[k]) * om[k]);
+    double tw = -(W[2][k] * om[k] + W[3][k] * fabs(om[k]) * om[k]);
+    fbody[k] = one_m * fa + frac * fw;
+    tbody[k] = one_m * ta + frac * tw;
+  }
+  double* xf = d->xfrc_applied + 6 * P->body_id;
+  for (int k = 0; k < 3; k++) {
+    double fd = R[3 * k] * fbody[0] + R[3 * k + 1] * fbody[1] + R[3 * k + 2] * fbody[2];
+    double td = R[3 * k] * tbody[0] + R[3 * k + 1] * tbody[1] + R[3 * k + 2] * tbody[2];
+    xf[k] = (k == 2 ? fb : 0.0) + fd;
+    xf[3 + k] = tb[k] + td;
+  }
+
+  /* added mass and inertia as armature of the free joint */
+  for (int k = 0; k < 3; k++) {
+    m->dof_armature[k] = frac * P->added_mass[k];
+    m->dof_armature[3 + k] = frac * P->added_inertia[k];
+  }
+}
+
+static int run_ticks(mjModel* m, mjData* d, const Params* P, double* st, CtrlBinding* ctrl,
+                     int nticks, const double* wind_normals, double* rec);
+
+/* Run nticks control ticks. wind_normals: (nticks, 3) standard normals, or NULL when the wind
+ * is off. rec: (nticks, R_SIZE) per-tick truth, or NULL. ctrl: NULL when the rotor command in
+ * st is held. Returns the number of ticks done (< nticks only on a controller kernel error). */
+int huauv_fast_run(mjModel* m, mjData* d, const Params* P, double* st, CtrlBinding* ctrl,
+                   int nticks, const double* wind_normals, double* rec, int profile) {
+  /* The Python bindings install mjcb_time, which MuJoCo calls around every pipeline stage to
+   * fill d->timer: about 30 clock reads per mj_step, a third of this model's step time. The
+   * timers are diagnostics only (no physics reads them), so unless asked to profile the kernel
+   * unsets the callback for its own steps and restores it before returning. */
+  mjfTime saved_time = mjcb_time;
+  if (!profile) mjcb_time = NULL;
+  int done = run_ticks(m, d, P, st, ctrl, nticks, wind_normals, rec);
+  mjcb_time = saved_time;
+  return done;
+}
+
+static int run_ticks(mjModel* m, mjData* d, const Params* P, double* st, CtrlBinding* ctrl,
+                     int nticks, const double* wind_normals, double* rec) {
+  for (int t = 0; t < nticks; t++) {
+    if (ctrl && controller_tick(d, st, ctrl)) return t;
+    apply_rotors(P, d, st);
+    for (int k = 0; k < P->n_sub; k++) mj_step(m, d);
+    if (d->ncon) st[S_CONTACT] = 1.0;
+    if (st[S_FROZEN] != 0.0) {
+      memcpy(d->qpos, st + S_FROZEN_QPOS, sizeof(double) * 7); /* nq == 7 (checked) */
+      for (int k = 0; k < m->nv; k++) {
+        d->qvel[k] = 0.0;
+        d->qacc[k] = 0.0;
+      }
+      mj_kinematics(m, d);
+    }
+    update_medium(P, m, d, st, wind_normals ? wind_normals + 3 * t : NULL);
+    if (rec) {
+      double* r = rec + R_SIZE * t;
+      r[R_TIME] = d->time;
+      memcpy(r + R_QPOS, d->qpos, sizeof(double) * 7);
+      memcpy(r + R_ROT, st + S_ROT, sizeof(double) * 9);
+      memcpy(r + R_OMEGA, d->qvel + 3, sizeof(double) * 3);
+      memcpy(r + R_ACC, d->qacc, sizeof(double) * 3);
+    }
+  }
+  return nticks;
+}

@@ -1,0 +1,237 @@
+"""ctypes binding of the fast simulator kernel (sim/fast/kernel.c).
+
+    lib = load_library()            # None when it is not built (or HUAUV_SIM_BACKEND=numpy)
+    k = FastKernel(lib, sim)        # constants from the Simulator's params, model and grid
+    k.run(sim, n_ticks, ctrl)       # n control ticks in one call
+
+The Simulator's dynamic state lives in one float64 vector (STATE names its slices) that the
+kernel reads and writes in place; the Simulator packs its attributes into it before a call and
+unpacks them after (sim.simulator does both). Constants that the numpy reference computes with
+numpy's own exp/sqrt are computed here with the very same numpy expressions.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+from controllers.params import RHO_AIR_KGPM3
+from sim import medium
+
+ABI = 4
+NGRID_MAX = 512
+_DP = ctypes.POINTER(ctypes.c_double)
+
+# Slices of the state vector; the enum S_* in kernel.c.
+STATE = {
+    "rotor_speed": slice(0, 4),
+    "rotor_cmd": slice(4, 8),
+    "thrust": slice(8, 12),
+    "buoyancy": slice(12, 15),
+    "frac": 15,
+    "rotor_water": slice(16, 20),
+    "rot": slice(20, 29),
+    "wind": slice(29, 32),
+    "wind_mean": slice(32, 35),
+    "wind_e": 35,
+    "wind_noise": 36,
+    "wind_on": 37,
+    "current": slice(38, 41),
+    "frozen": 41,
+    "frozen_qpos": slice(42, 49),
+    "contact": 49,
+}
+STATE_SIZE = 50
+# Per-tick record for the navigation sensors; R_* in kernel.c.
+REC = {"time": 0, "qpos": slice(1, 8), "rot": slice(8, 17), "omega": slice(17, 20), "acc": slice(20, 23)}
+REC_SIZE = 23
+
+
+class FastKernelError(RuntimeError):
+    pass
+
+
+class Params(ctypes.Structure):
+    _fields_ = [
+        ("n_sub", ctypes.c_int),
+        ("body_id", ctypes.c_int),
+        ("ngrid", ctypes.c_int),
+        ("pad_", ctypes.c_int),
+        ("water_z", ctypes.c_double),
+        ("cell_h", ctypes.c_double),
+        ("full_buoyancy", ctypes.c_double),
+        ("cob_h", ctypes.c_double),
+        ("grid", ctypes.c_double * (3 * NGRID_MAX)),
+        ("rotor_pos", ctypes.c_double * 12),
+        ("drag", ctypes.c_double * 24),
+        ("added_mass", ctypes.c_double * 3),
+        ("added_inertia", ctypes.c_double * 3),
+        ("lo", ctypes.c_double * 2),
+        ("hi", ctypes.c_double * 2),
+        ("thrust_k", ctypes.c_double * 2),
+        ("spin_scale", ctypes.c_double * 2),
+        ("e1", ctypes.c_double * 3),
+        ("k1", ctypes.c_double * 3),
+        ("k2", ctypes.c_double * 3),
+        ("emid", ctypes.c_double * 3),
+    ]
+
+
+class CtrlBinding(ctypes.Structure):
+    _fields_ = [
+        ("fn", ctypes.c_void_p),
+        ("arg", ctypes.c_void_p),
+        ("res", ctypes.c_void_p),
+        ("iw", ctypes.c_void_p),
+        ("w", ctypes.c_void_p),
+        ("x", _DP),
+        ("sp", _DP),
+        ("mem", _DP),
+        ("w_out", _DP),
+        ("mem_out", _DP),
+        ("x_bound", _DP),
+        ("nx", ctypes.c_longlong),
+        ("nmem", ctypes.c_longlong),
+        ("reset_idx", ctypes.c_longlong),
+        ("need_reset", ctypes.c_longlong),
+        ("quat_tol", ctypes.c_double),
+        ("last_cmd", ctypes.c_double * 4),
+        ("n_invalid", ctypes.c_longlong),
+        ("n_calls", ctypes.c_longlong),
+    ]
+
+
+_LIB: ctypes.CDLL | None = None
+_LIB_TRIED = False
+_LIB_ERROR = ""
+
+
+def backend_request() -> str:
+    """HUAUV_SIM_BACKEND: "auto" (default: the kernel if built), "c" or "numpy"."""
+    return os.environ.get("HUAUV_SIM_BACKEND", "auto")
+
+
+def load_library(required: bool = False) -> ctypes.CDLL | None:
+    """The built kernel library, or None (it is not built, or does not match this mujoco)."""
+    global _LIB, _LIB_TRIED, _LIB_ERROR
+    if not _LIB_TRIED:
+        _LIB_TRIED = True
+        try:
+            _LIB = _open()
+        except (OSError, FileNotFoundError, FastKernelError, ImportError) as exc:
+            _LIB, _LIB_ERROR = None, f"{type(exc).__name__}: {exc}"
+    if _LIB is None and required:
+        raise FastKernelError(f"fast simulator kernel unavailable ({_LIB_ERROR}); "
+                              "run python -m sim.fast.build")
+    return _LIB
+
+
+def _open() -> ctypes.CDLL:
+    import mujoco
+
+    from sim.fast.build import library_path
+
+    path: Path = library_path()
+    if not path.exists():
+        raise FileNotFoundError(f"not built: {path}")
+    lib = ctypes.CDLL(str(path))
+    if lib.huauv_fast_abi() != ABI:
+        raise FastKernelError("kernel ABI mismatch")
+    if lib.huauv_fast_sizeof_params() != ctypes.sizeof(Params):
+        raise FastKernelError("Params layout mismatch")
+    if lib.huauv_fast_sizeof_ctrl() != ctypes.sizeof(CtrlBinding):
+        raise FastKernelError("CtrlBinding layout mismatch")
+    if lib.huauv_fast_state_size() != STATE_SIZE or lib.huauv_fast_record_size() != REC_SIZE:
+        raise FastKernelError("state/record layout mismatch")
+    if lib.huauv_fast_mj_version() != mujoco.mj_version():
+        raise FastKernelError("built against another MuJoCo")
+    f = lib.huauv_fast_run
+    f.restype = ctypes.c_int
+    f.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.POINTER(Params), ctypes.c_void_p,
+                  ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int]
+    return lib
+
+
+def motor_constants(p, dt_s: float) -> dict[str, np.ndarray]:
+    """Per-medium speed limits and thrust factors and per-branch motor lag factors, by the
+    reference's own numpy expressions (sim.medium and Simulator._apply_rotors)."""
+    wet = np.array([0.0, 1.0])
+    rho = medium.rotor_density(wet)
+    lo, hi = medium.rotor_speed_limits(p, rho)
+    scale = np.sqrt(RHO_AIR_KGPM3 / rho)
+    thrust_k = p.thrust_coeff_air_nps2 * (rho / RHO_AIR_KGPM3)
+    # motor_step's tau for (speeding up, slowing in air, slowing in water), as a 4-vector so
+    # numpy takes the same vector path as the reference's 4 rotors.
+    tau = np.where(np.array([True, False, False, True]), p.motor_tau_up_s,
+                   p.motor_tau_down_s * np.array([scale[0], scale[0], scale[1], scale[0]]))
+    e1 = np.exp(-dt_s / tau)
+    k1 = tau / dt_s * (1.0 - e1)
+    k2 = tau / (2.0 * dt_s) * (1.0 - e1 * e1)
+    emid = np.exp(-dt_s / (2.0 * tau))
+    return {"lo": lo, "hi": hi, "thrust_k": thrust_k, "scale": scale,
+            "e1": e1[:3], "k1": k1[:3], "k2": k2[:3], "emid": emid[:3]}
+
+
+class FastKernel:
+    """The kernel bound to one Simulator's model, data and constants."""
+
+    def __init__(self, lib: ctypes.CDLL, sim):
+        m = sim.m
+        if m.nq != 7 or m.nv != 6 or m.nu != 4:
+            raise FastKernelError(f"model has nq={m.nq} nv={m.nv} nu={m.nu}; the kernel needs 7/6/4")
+        self._lib = lib
+        self._run = lib.huauv_fast_run
+        p, grid = sim.p, sim._grid
+        n = grid.points_body.shape[1]
+        if n > NGRID_MAX:
+            raise FastKernelError(f"hull grid of {n} cells > {NGRID_MAX}")
+        P = Params()
+        P.n_sub = sim.n_sub
+        P.body_id = sim.body_id
+        P.ngrid = n
+        P.water_z = float(sim.water_z)
+        P.cell_h = float(grid.cell_height_m)
+        P.full_buoyancy = float(p.full_buoyancy_n)
+        P.cob_h = float(p.cob_height_m)
+        g = np.ascontiguousarray(grid.points_body, dtype=float)
+        ctypes.memmove(P.grid, g.ctypes.data, g.nbytes)
+        P.rotor_pos[:] = np.ascontiguousarray(sim._rotor_pos_b, dtype=float).ravel().tolist()
+        drag = []
+        for md in (p.air_drag, p.water_drag):
+            for f in (md.lin_nspm, md.quad_ns2pm2, md.ang_lin_nmsprad, md.ang_quad_nms2prad2):
+                drag.extend(float(v) for v in f)
+        P.drag[:] = drag
+        P.added_mass[:] = [float(v) for v in p.added_mass_kg]
+        P.added_inertia[:] = [float(v) for v in p.added_inertia_kgm2]
+        mc = motor_constants(p, sim.dt_ctrl_s)
+        for name, key in (("lo", "lo"), ("hi", "hi"), ("thrust_k", "thrust_k"),
+                          ("spin_scale", "scale"), ("e1", "e1"), ("k1", "k1"), ("k2", "k2"),
+                          ("emid", "emid")):
+            getattr(P, name)[:] = [float(v) for v in mc[key]]
+        self.params = P
+        self._pp = ctypes.pointer(P)
+        self.state = np.zeros(STATE_SIZE)
+        self._m_addr = m._address
+        self._d_addr = sim.d._address
+        self._st_addr = self.state.ctypes.data
+        # True: keep MuJoCo's profiling timers (d.timer) running in the kernel's steps.
+        self.profile = os.environ.get("HUAUV_SIM_PROFILE", "") not in ("", "0")
+
+    def run(self, n: int, ctrl: CtrlBinding | None, wind_normals: np.ndarray | None,
+            rec: np.ndarray | None) -> int:
+        return self._run(
+            self._m_addr, self._d_addr, self._pp, self._st_addr,
+            ctypes.addressof(ctrl) if ctrl is not None else None, n,
+            wind_normals.ctypes.data if wind_normals is not None else None,
+            rec.ctypes.data if rec is not None else None, 1 if self.profile else 0,
+        )
+
+
+def ou_factors(dt_s: float, sigma: float, tau_s: float) -> tuple[float, float]:
+    """(e, noise) exactly as medium.OrnsteinUhlenbeck.step computes them."""
+    e = math.exp(-dt_s / tau_s)
+    return e, sigma * math.sqrt(1.0 - e * e)
