@@ -132,6 +132,7 @@ def run_row(
     localization: str = "truth",
     workers: int = 1,
     progress: bool = True,
+    ray_address: str | None = None,
 ) -> tuple[dict, list[TrialResult]]:
     if trials < 1:
         raise UserError(f"--trials must be >= 1, got {trials}")
@@ -143,7 +144,12 @@ def run_row(
 
     bar = tqdm(total=trials, desc=f"{scenario} {task} {policy}", disable=not progress, leave=False)
     results: list[TrialResult] = []
-    if workers == 1:
+    if ray_address is not None:
+        for r in _ray_map(jobs, ray_address):
+            results.append(r)
+            bar.update()
+            bar.set_postfix(success=sum(r.success for r in results))
+    elif workers == 1:
         for j in jobs:
             results.append(_trial_job(j))
             bar.update()
@@ -156,6 +162,22 @@ def run_row(
                 bar.set_postfix(success=sum(r.success for r in results))
     bar.close()
     return summarize(results, policy, scenario, task, localization, seed), results
+
+
+def _ray_map(jobs: list[tuple], address: str):
+    """Trials as Ray tasks: "local" starts a local Ray on this machine's cores; any other value
+    is a cluster address (ray://host:10001 or host:6379). Results come back in trial order."""
+    try:
+        import ray
+    except ImportError:
+        raise UserError("--ray needs the `ray` package (pip install 'huauv-stack[ray]')") from None
+    if not ray.is_initialized():
+        ray.init(address=None if address == "local" else address, include_dashboard=False,
+                 log_to_driver=False, configure_logging=False)
+    remote = ray.remote(_trial_job)
+    refs = [remote.remote(j) for j in jobs]
+    for ref in refs:
+        yield ray.get(ref)
 
 
 def _mean_std(xs: list[float]) -> tuple[float | None, float | None]:

@@ -142,8 +142,7 @@ class NavEnv(gym.Env):
         sim.reset(tuple(start), yaw_rad=yaw)
         if c.wind:
             speed, heading = rng.uniform(0.0, 1.0), rng.uniform(-math.pi, math.pi)
-            sim.config = type(sim.config)(**{**sim.config.__dict__, "wind": True})
-            sim.wind = type(sim.wind).create((speed * math.cos(heading), speed * math.sin(heading), 0.0), 0.3, 2.0)
+            sim.set_wind((speed * math.cos(heading), speed * math.sin(heading), 0.0), 0.3, 2.0)
         self.controller = self._ctrl_cls(sim.p)
         self._localizer.reset(sim)
         self.prev_action = np.zeros(ob.ACT_DIM)

@@ -130,6 +130,7 @@ class Simulator:
         self.tick = 0
         self.contact_seen = False  # any contact since the caller last cleared it
         c = self.config
+        self.wind_on = c.wind
         self.wind = medium.OrnsteinUhlenbeck.create(c.wind_mean_mps, c.wind_sigma_mps, c.wind_tau_s)
         self.current = np.asarray(c.current_mps, dtype=float)
         self.nav = NavSensors(self.noise, c.control_hz, self.water_z, self.rng) if c.nav_sensors else None
@@ -139,7 +140,12 @@ class Simulator:
         self.submerged_fraction = 0.0
         self.rotor_water = np.zeros(4)
         self._frozen = None
-        self._update_medium()
+        self._update_medium(step_wind=False)
+
+    def set_wind(self, mean_mps, sigma_mps: float, tau_s: float) -> None:
+        """Turn on OU wind for this episode (after reset): gusts around mean_mps (world)."""
+        self.wind_on = True
+        self.wind = medium.OrnsteinUhlenbeck.create(mean_mps, sigma_mps, tau_s)
 
     @property
     def time_s(self) -> float:
@@ -207,7 +213,7 @@ class Simulator:
         self.thrust_n = self._kf_air * (rho / RHO_AIR_KGPM3) * mean_w2
         self.d.ctrl[:] = self.thrust_n
 
-    def _update_medium(self) -> None:
+    def _update_medium(self, step_wind: bool = True) -> None:
         """Medium state and forces for the coming tick, from the current pose and velocity."""
         d, p = self.d, self.p
         pos = d.qpos[0:3]

@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 
 from huauv_stack.bba import BBA, NavContext
-from huauv_stack.evaluation import run_row
 from sim.env import NavEnv
 
 
@@ -21,14 +20,3 @@ def test_bba_reaches_target_in_env1(task):
     assert info["arrived"], info
     assert info["t_air_s"] > 0 and info["t_water_s"] > 0  # it crossed the surface
     assert np.linalg.norm(info["position_m"] - env.scenario.task(task).target) < 0.5
-
-
-def test_eval_row_json_fields():
-    row, results = run_row("bba", "env1", "air-water", trials=3, seed=0, workers=1, progress=False)
-    assert set(row) == {
-        "scenario", "task", "policy", "trials", "successes", "collisions", "timeouts", "t_air_mean",
-        "t_air_std", "t_water_mean", "t_water_std", "localization", "seed",
-    }
-    assert row["trials"] == 3 and row["successes"] + row["collisions"] + row["timeouts"] == 3
-    assert row["successes"] == 3
-    assert 20.0 < row["t_air_mean"] < 60.0

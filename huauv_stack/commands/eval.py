@@ -6,8 +6,6 @@ import json
 import time
 from pathlib import Path
 
-from huauv_stack.errors import UserError
-
 
 def add_parser(sub) -> None:
     p = sub.add_parser("eval", help="evaluate a policy over N trials (the paper's protocol)")
@@ -32,13 +30,11 @@ def add_parser(sub) -> None:
 def run(args) -> int:
     from huauv_stack import evaluation as ev
 
-    if args.ray:
-        raise UserError("--ray needs the `ray` package, which this install does not include")
     if args.table:
         return _table(args, ev)
     t0 = time.perf_counter()
     row, results = ev.run_row(args.policy, args.scenario, args.task, args.trials, args.seed,
-                              args.localization, args.workers)
+                              args.localization, args.workers, ray_address=args.ray)
     wall = time.perf_counter() - t0
     print(json.dumps(row))
     print(f"# {row['successes']}/{row['trials']} successes, wall {wall:.1f} s with {args.workers} worker(s)")
@@ -65,7 +61,8 @@ def _table(args, ev) -> int:
                 if f.exists() and not args.rerun:
                     rows.append(json.loads(f.read_text()))
                     continue
-                row, results = ev.run_row(spec, scenario, task, args.trials, args.seed, args.localization, args.workers)
+                row, results = ev.run_row(spec, scenario, task, args.trials, args.seed, args.localization,
+                                          args.workers, ray_address=args.ray)
                 f.parent.mkdir(parents=True, exist_ok=True)
                 f.write_text(json.dumps(row, indent=1) + "\n")
                 ev.plot_trajectories(results, scenario, task, out / f"{scenario}_{task}_{name}.png",
