@@ -223,7 +223,7 @@ class Simulator:
         self.submerged_fraction = frac
         hub_z = pos[2] + R[2] @ self._rotor_pos_b
         self.rotor_water = medium.rotor_water_fraction(hub_z, self.water_z)
-        wind = self.wind.step(self.dt_ctrl_s, self._wind_rng) if self.config.wind else self.wind.mean
+        wind = self.wind.step(self.dt_ctrl_s, self._wind_rng) if (self.wind_on and step_wind) else self.wind.state
         fb, tb = medium.buoyancy_wrench(p, frac, centroid, pos, R)
         fd, td = medium.drag_wrench(p, frac, R, d.qvel[0:3], d.qvel[3:6], wind, self.current)
         self.buoyancy_n = fb
@@ -241,7 +241,7 @@ class Simulator:
         st[S["frac"]] = self.submerged_fraction
         st[S["rotor_water"]] = self.rotor_water
         w = self.wind
-        on = bool(self.config.wind)
+        on = bool(self.wind_on)
         st[S["wind_on"]] = 1.0 if on else 0.0
         st[S["wind_mean"]] = w.mean
         if on:
@@ -265,7 +265,7 @@ class Simulator:
         self.submerged_fraction = float(st[S["frac"]])
         self.rotor_water = st[S["rotor_water"]].copy()
         self._rot[:] = st[S["rot"]]
-        if self.config.wind:
+        if self.wind_on:
             self.wind.state = st[S["wind"]].copy()
         if st[S["contact"]]:
             self.contact_seen = True
