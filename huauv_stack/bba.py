@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim import observation as ob
-from sim.sensors import beam_angles_rad
+from sim.beams import beam_angles_rad
 
 
 @dataclass(frozen=True)
