@@ -46,6 +46,7 @@ V_IDX = slice(3, 6)
 B_IDX = slice(6, 9)
 SOURCES = ("position", "usbl", "depth", "baro")
 _I9 = np.eye(NX)
+_HUGE = 1e100  # an innovation beyond this (m) is an outlier without arithmetic
 
 
 # ----------------------------------------------------------------------------- pure functions
@@ -121,6 +122,8 @@ def update(
     y = z - h
     PHT = P @ H.T
     S = H @ PHT + R
+    if not float(np.abs(y).max()) < _HUGE:  # astronomically far (d2 would overflow)
+        return UpdateResult(x, P, y, S, None, None, math.inf, False, "outlier")
     if len(y) == 1:
         s = float(S[0, 0])
         if not (s > 0.0 and math.isfinite(s)):
