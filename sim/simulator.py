@@ -27,6 +27,7 @@ from controllers.types import RotorCommand, VehicleState
 from sim import medium
 from sim.fast import hook as fast_hook
 from sim.fast import loader as fast
+from sim.fast import nav as fast_nav
 from sim.measurements import Measurement
 from sim.model import PHYSICS_DT_S, build_model
 from sim.nav_sensors import NavSensors
@@ -272,6 +273,9 @@ class Simulator:
         self.tick += ticks
 
     def _fast_nav(self, rec: np.ndarray, first_tick: int) -> None:
+        if type(self.nav) is NavSensors:  # the batch form of NavSensors.sample
+            self.measurements.extend(fast_nav.sample_batch(self.nav, rec, first_tick))
+            return
         R = fast.REC
         sample, out = self.nav.sample, self.measurements
         for i, r in enumerate(rec):
@@ -294,12 +298,12 @@ class Simulator:
 
     def _fast_run(self, k: fast.FastKernel, n: int, binding, hook=None) -> None:
         st = self._fast_pack()
-        normals = self._wind_rng.standard_normal((n, 3)) if self.config.wind else None
+        normals = self._wind_rng.standard_normal((n, 3)) if self.wind_on else None
         rec = np.empty((n, fast.REC_SIZE)) if self.nav is not None else None
         first = self.tick
         done = k.run(n, binding, normals, rec)
         if binding is not None:
-            hook.unbind(binding)
+            hook.unbind(binding, done)
         self._fast_unpack(st, done)
         if rec is not None:
             self._fast_nav(rec[:done], first)

@@ -262,3 +262,48 @@ def test_motor_constants_are_the_reference_expressions(env1):
     # branch 0 (up), 1 (down in air), 2 (down in water)
     for i, b in ((0, 0), (1, 1), (2, 2)):
         assert w1[i] == cmd[i] + (w0[i] - cmd[i]) * mc["e1"][b]
+
+
+@pytest.mark.parametrize("control_hz", [100.0, 500.0])
+def test_batch_nav_sampling_is_tick_by_tick_sampling(control_hz):
+    """sim.fast.nav.sample_batch == NavSensors.sample per tick: same messages, same stream."""
+    from sim.fast.nav import sample_batch
+    from sim.nav_sensors import NavSensors
+    from sim.noise import profile
+
+    rng = np.random.default_rng(0)
+    n = 250
+    rec = np.zeros((n, fast.REC_SIZE))
+    rec[:, 0] = np.arange(1, n + 1) / control_hz
+    rec[:, 1:4] = rng.uniform(-2, 2, (n, 3))
+    rec[:, 3] = np.linspace(1.5, -1.5, n)  # air, surface band, water
+    q = rng.normal(size=(n, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    rec[:, 4:8] = q
+    for i in range(n):
+        m = np.zeros(9)
+        mujoco.mju_quat2Mat(m, q[i])
+        rec[i, 8:17] = m
+    rec[:, 17:23] = rng.normal(size=(n, 6))
+    a = NavSensors(profile("tank"), control_hz, 0.0, np.random.default_rng(7))
+    b = NavSensors(profile("tank"), control_hz, 0.0, np.random.default_rng(7))
+    ref = []
+    for i in range(n):
+        r = rec[i]
+        ref += a.sample(10 + i + 1, float(r[0]), r[1:4], r[4:8], r[8:17].reshape(3, 3), r[17:20], r[20:23])
+    got = sample_batch(b, rec[:120], 10) + sample_batch(b, rec[120:], 130)
+    assert len(got) == len(ref) and {type(x).__name__ for x in ref} >= {
+        "ImuSample", "AttitudeSample", "PositionFix", "UsblFix", "DepthReading", "BaroReading"}
+    for x, y in zip(ref, got, strict=True):
+        assert type(x) is type(y)
+        for f in x.__dataclass_fields__:
+            u, w = getattr(x, f), getattr(y, f)
+            if f == "accel_mps2":  # R^T (a - g) as one einsum: rounding differs
+                np.testing.assert_allclose(w, u, rtol=1e-13, atol=1e-13)
+            elif isinstance(u, str):
+                assert u == w
+            else:
+                np.testing.assert_array_equal(w, u)
+    np.testing.assert_array_equal(a.gyro_bias, b.gyro_bias)
+    np.testing.assert_array_equal(a.accel_bias, b.accel_bias)
+    assert a.rng.standard_normal() == b.rng.standard_normal()

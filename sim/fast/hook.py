@@ -21,12 +21,16 @@ calls the hook from Python, tick by tick.
 from __future__ import annotations
 
 import ctypes
+import weakref
 
 import numpy as np
 
 from sim.fast.loader import CtrlBinding
 
 _DP = ctypes.POINTER(ctypes.c_double)
+# controller -> (its kernel object, binding or None, arrays the binding points into); a hook is
+# made per navigation step, the binding once per controller.
+_BINDINGS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 class ControllerHook:
@@ -36,8 +40,6 @@ class ControllerHook:
         self.controller = controller
         self.setpoint = setpoint
         self.dt_s = float(dt_s)
-        self._binding: CtrlBinding | None = None
-        self._binding_for = None
         self.refused_ticks = 0  # ticks whose inputs the controller refused (last command held)
         self.calls = 0  # controller evaluations, both paths
 
@@ -48,10 +50,23 @@ class ControllerHook:
         return cmd
 
     # -- kernel side ---------------------------------------------------------------------
-    def _make_binding(self, c) -> CtrlBinding | None:
+    @staticmethod
+    def _binding_of(c) -> CtrlBinding | None:
         k = getattr(c, "_k", None)
-        if getattr(k, "backend", None) != "c":
+        try:
+            hit = _BINDINGS.get(c)
+        except TypeError:  # not weak-referenceable
             return None
+        if hit is not None and hit[0] is k:
+            return hit[1]
+        b, keep = ControllerHook._make_binding(c, k)
+        _BINDINGS[c] = (k, b, keep)
+        return b
+
+    @staticmethod
+    def _make_binding(c, k) -> tuple[CtrlBinding | None, tuple]:
+        if getattr(k, "backend", None) != "c":
+            return None, ()
         try:
             from controllers.derivation import SETPOINT_LAYOUT
 
@@ -62,9 +77,11 @@ class ControllerHook:
             arrays = (x, sp, mem, w_out, mem_out)
             if not all(isinstance(a, np.ndarray) and a.dtype == np.float64
                        and a.flags.c_contiguous for a in arrays):
-                return None
+                return None, ()
             if x.shape != (18,) or w_out.shape != (4,) or x_bound.shape != (18,):
-                return None
+                return None, ()
+            if mem_out.shape != mem.shape:
+                return None, ()
             b = CtrlBinding()
             b.fn = fn
             b.arg = ctypes.addressof(k._arg)
@@ -76,24 +93,18 @@ class ControllerHook:
             b.x_bound = x_bound.ctypes.data_as(_DP)
             b.nx = 18
             b.nmem = mem.shape[0]
-            if mem_out.shape != mem.shape:
-                return None
             b.reset_idx = SETPOINT_LAYOUT.index("reset")
             b.quat_tol = float(c.limits.quat_norm_tol)
-            self._keep = (x_bound, k)  # alive as long as the binding
-            return b
+            return b, (x_bound, arrays)  # alive as long as the binding
         except (AttributeError, TypeError, ValueError, KeyError):
-            return None
+            return None, ()
 
     def bind(self, state) -> CtrlBinding | None:
         """Prepare the controller's inputs for a run of ticks starting at `state`; None when
         the kernel cannot run this controller (or the inputs are refused: the Python path then
         reproduces the refusal tick by tick)."""
         c = self.controller
-        if self._binding_for is not c:
-            self._binding = self._make_binding(c)
-            self._binding_for = c
-        b = self._binding
+        b = self._binding_of(c)
         if b is None:
             return None
         try:
@@ -109,9 +120,10 @@ class ControllerHook:
         b.n_calls = 0
         return b
 
-    def unbind(self, b: CtrlBinding) -> None:
+    def unbind(self, b: CtrlBinding, ticks: int) -> None:
+        """Hand the controller state back after `ticks` kernel ticks."""
         c = self.controller
         c._need_reset = bool(b.need_reset)
         c._last_cmd = np.array(b.last_cmd[:], dtype=float)
         self.refused_ticks += int(b.n_invalid)
-        self.calls += int(b.n_calls) + int(b.n_invalid)
+        self.calls += ticks
