@@ -33,8 +33,9 @@ class OffPolicyAgent:
         self.obs_dim, self.act_dim, self.cfg = int(obs_dim), int(act_dim), cfg
         self.max_steps = int(max_steps)
         self.seed = int(seed)
-        self.rng = np.random.default_rng(seed)
-        torch.manual_seed(seed)
+        self.rng = np.random.default_rng(seed)  # random actions, OU noise, replay sampling
+        self.gen = torch.Generator().manual_seed(seed)  # torch-side noise: SAC sampling, TD3 smoothing
+        torch.manual_seed(seed)  # network initialisation
         low = np.full(obs_dim, -np.inf) if obs_low is None else np.asarray(obs_low)
         high = np.full(obs_dim, np.inf) if obs_high is None else np.asarray(obs_high)
         self.obs_offset, self.obs_scale = obs_normalizer(low, high)
@@ -158,6 +159,7 @@ class OffPolicyAgent:
             "nets": {k: v.state_dict() for k, v in self.nets.items()},
             "optims": {k: v.state_dict() for k, v in self.optims.items()},
             "rng": rng_state(self.rng),
+            "gen": self.gen.get_state(),
             "n_updates": self.n_updates,
             "extra": self.extra_state(),
         }
@@ -170,6 +172,7 @@ class OffPolicyAgent:
         for k, v in self.optims.items():
             v.load_state_dict(state["optims"][k])
         set_rng_state(self.rng, state["rng"])
+        self.gen.set_state(state["gen"])
         self.n_updates = int(state["n_updates"])
         self.load_extra_state(state["extra"])
 

@@ -330,6 +330,7 @@ def obs_normalizer(low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, np.nd
     infinite ones. Fixed from the observation space, so it ships with the policy."""
     low, high = np.asarray(low, np.float64), np.asarray(high, np.float64)
     finite = np.isfinite(low) & np.isfinite(high) & (high > low)
-    offset = np.where(finite, (low + high) / 2.0, 0.0)
-    scale = np.where(finite, 2.0 / np.where(finite, high - low, 1.0), 1.0)
+    lo, hi = np.where(finite, low, -1.0), np.where(finite, high, 1.0)
+    offset = np.where(finite, (lo + hi) / 2.0, 0.0)
+    scale = np.where(finite, 2.0 / (hi - lo), 1.0)
     return offset.astype(np.float32), scale.astype(np.float32)

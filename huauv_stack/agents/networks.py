@@ -60,11 +60,11 @@ class Actor(_Encoder):
         log_std = LOG_STD_MIN + 0.5 * (LOG_STD_MAX - LOG_STD_MIN) * (log_std + 1.0)
         return mean, log_std
 
-    def sample(self, obs: torch.Tensor):
+    def sample(self, obs: torch.Tensor, generator: torch.Generator | None = None):
         """(action in (-1, 1), log-probability (..., 1), deterministic action tanh(mean))."""
         mean, log_std = self(obs)
         std = log_std.exp()
-        u = mean + std * torch.randn_like(mean)
+        u = mean + std * torch.randn(mean.shape, generator=generator)
         a = torch.tanh(u)
         normal_logp = -0.5 * ((u - mean) / std) ** 2 - log_std - _HALF_LOG_2PI
         logp = (normal_logp - torch.log(1.0 - a.pow(2) + 1e-6)).sum(-1, keepdim=True)

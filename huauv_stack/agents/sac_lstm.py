@@ -78,7 +78,7 @@ class Agent(OffPolicyAgent):
         return float(self.log_alpha.exp().item())
 
     def policy_action(self, obs, explore: bool) -> np.ndarray:
-        a, _, greedy = self.actor.sample(obs)
+        a, _, greedy = self.actor.sample(obs, self.gen)
         return last(a if explore else greedy)
 
     def period(self, global_step: int) -> int:
@@ -90,7 +90,7 @@ class Agent(OffPolicyAgent):
         alpha = self.log_alpha.exp().detach()
         # soft Bellman target with the minimum of the two target critics
         with torch.no_grad():
-            a2, logp2, _ = self.actor.sample(nxt)
+            a2, logp2, _ = self.actor.sample(nxt, self.gen)
             v_next = torch.min(self.q1_t(nxt, a2), self.q2_t(nxt, a2)) - alpha * logp2
             y = b["rew"] + c.gamma * (1.0 - b["done"]) * v_next[:, off:]
         q1, q2 = self.q1(obs, act), self.q2(obs, act)
@@ -103,7 +103,7 @@ class Agent(OffPolicyAgent):
         if clock % self.period(global_step) == 0:
             self.q1.requires_grad_(False)  # the actor's gradient flows through the critics, not into them
             self.q2.requires_grad_(False)
-            a, logp, _ = self.actor.sample(obs)
+            a, logp, _ = self.actor.sample(obs, self.gen)
             q = torch.min(self.q1(obs, a), self.q2(obs, a))
             actor_loss = (w * (alpha * logp - q)).sum()
             self.actor_opt.zero_grad(set_to_none=True)

@@ -68,7 +68,7 @@ class Agent(OffPolicyAgent):
         return float(self.log_alpha.exp().item())
 
     def policy_action(self, obs, explore: bool) -> np.ndarray:
-        a, _, greedy = self.actor.sample(obs)
+        a, _, greedy = self.actor.sample(obs, self.gen)
         return last(a if explore else greedy)
 
     def train_step(self, b, clock: int, global_step: int) -> dict[str, float]:
@@ -76,7 +76,7 @@ class Agent(OffPolicyAgent):
         obs, act = b["obs"], b["act"]
         alpha = self.log_alpha.exp().detach()
         with torch.no_grad():
-            a2, logp2, _ = self.actor.sample(b["next_obs"])
+            a2, logp2, _ = self.actor.sample(b["next_obs"], self.gen)
             q_next = torch.stack([qt(b["next_obs"], a2) for qt in self.qs_t]).min(0).values
             y = b["rew"] + c.gamma * (1.0 - b["done"]) * (q_next - alpha * logp2)
         qs = [q(obs, act) for q in self.qs]
@@ -86,7 +86,7 @@ class Agent(OffPolicyAgent):
         self.q_opt.step()
         for q in self.qs:
             q.requires_grad_(False)
-        a, logp, _ = self.actor.sample(obs)
+        a, logp, _ = self.actor.sample(obs, self.gen)
         q_pi = torch.stack([q(obs, a) for q in self.qs]).min(0).values
         actor_loss = (alpha * logp - q_pi).mean()
         self.actor_opt.zero_grad(set_to_none=True)

@@ -86,7 +86,8 @@ class Agent(OffPolicyAgent):
         # critic targets: clipped double Q at a smoothed target action
         with torch.no_grad():
             a2 = self.actor_t(nxt)
-            a2 = (a2 + (torch.randn_like(a2) * c.policy_noise).clamp(-c.noise_clip, c.noise_clip)).clamp(-1.0, 1.0)
+            smooth = (torch.randn(a2.shape, generator=self.gen) * c.policy_noise).clamp(-c.noise_clip, c.noise_clip)
+            a2 = (a2 + smooth).clamp(-1.0, 1.0)
             q_next = torch.min(self.q1_t(nxt, a2), self.q2_t(nxt, a2))[:, off:]
             y = b["rew"] + c.gamma * (1.0 - b["done"]) * q_next
         q1, q2 = self.q1(obs, act), self.q2(obs, act)
