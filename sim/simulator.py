@@ -90,6 +90,9 @@ class Simulator:
         self._controller: Controller | None = None
         self._frozen: np.ndarray | None = None
         self._fast = self._make_fast(config.backend)
+        self._fast_ranges = (
+            None if self._fast is None else fast.ObsRanges(self._fast._lib, self)
+        )
         self.backend = "numpy" if self._fast is None else "c"
         self.seed(seed)
         self.reset()
@@ -354,6 +357,10 @@ class Simulator:
         """The observation's 20 ranges (m): LIDAR in air, sonar underwater, by where the vehicle
         centre is. No return reads the LIDAR's max range (10 m) for both."""
         max_r = self.noise.ranges.lidar_max_range_m
+        if self._fast_ranges is not None:  # the same scan and reduction in one C call
+            mujoco.mj_kinematics(self.m, self.d)
+            kind = "lidar" if self.d.qpos[2] >= self.water_z else "sonar"
+            return self._fast_ranges.scan(kind, self.d, self.rng), kind
         if self.d.qpos[2] >= self.water_z:
             return reduce_to_obs(self.lidar_scan(full=False), max_r), "lidar"
         return reduce_to_obs(self.sonar_scan(full=False), max_r), "sonar"

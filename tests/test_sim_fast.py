@@ -307,3 +307,32 @@ def test_batch_nav_sampling_is_tick_by_tick_sampling(control_hz):
     np.testing.assert_array_equal(a.gyro_bias, b.gyro_bias)
     np.testing.assert_array_equal(a.accel_bias, b.accel_bias)
     assert a.rng.standard_normal() == b.rng.standard_normal()
+
+
+@pytest.mark.parametrize("scn_name", ["env1", "env2"])
+def test_obs_ranges_match_the_numpy_sensors(scn_name, request):
+    """The 20 observation ranges by C == RangeSensors + reduce_to_obs, over random poses in
+    air, in the surface band (dropouts) and underwater; the random stream stays in step."""
+    scn = request.getfixturevalue(scn_name)
+    sims = pair(scn, seed=11, nav_sensors=False)
+    rng = np.random.default_rng(3)
+    kinds = set()
+    close = 0
+    for i in range(300):
+        pos = (rng.uniform(-4.5, 4.5), rng.uniform(-4.5, 4.5),
+               rng.uniform(-0.2, 0.2) if i % 3 == 0 else rng.uniform(-1.4, 3.0))
+        ax = rng.normal(size=3)
+        ang = rng.uniform(0, 0.6)
+        q = np.concatenate([[math.cos(ang / 2)], math.sin(ang / 2) * ax / np.linalg.norm(ax)])
+        out = []
+        for s in sims:
+            s.reset(pos, rotor_speed_radps=0.0)
+            s.d.qpos[3:7] = q
+            out.append(s.obs_ranges())
+        (ra, ka), (rb, kb) = out
+        assert ka == kb
+        kinds.add(ka)
+        np.testing.assert_allclose(rb, ra, rtol=1e-12, atol=1e-12)
+        close += (ra < 9.99).sum()
+    assert kinds == {"lidar", "sonar"} and close > 300
+    assert sims[0].rng.random() == sims[1].rng.random()

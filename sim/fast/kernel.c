@@ -21,7 +21,7 @@
 
 #include <mujoco/mujoco.h>
 
-#define HUAUV_FAST_ABI 4
+#define HUAUV_FAST_ABI 5
 #define NGRID_MAX 512
 
 /* ---- constants, set once per Simulator (Python: sim.fast.loader.Params) ---- */
@@ -358,4 +358,105 @@ static int run_ticks(mjModel* m, mjData* d, const Params* P, double* st, CtrlBin
     }
   }
   return nticks;
+}
+
+/* ---- the observation's 20 ranges (Simulator.obs_ranges) -------------------------------------
+ * RangeSensors.lidar(full=False) / RangeSensors.sonar(full=False) followed by reduce_to_obs,
+ * with the random draws made by the caller (the same calls on the same Generator, chosen by the
+ * sensor origin's height exactly as sim/sensors.py chooses them). mj_kinematics must be current.
+ */
+#define MAXRAY 128
+
+typedef struct {
+  int kind;          /* 0 LIDAR, 1 sonar */
+  int site;
+  int body_exclude;
+  int nray;          /* LIDAR: beams; sonar: beams * elev_rays */
+  int elev_rays;     /* sonar rays per beam */
+  int nbins;
+  double cutoff;     /* the sensor's max range */
+  double obs_max;    /* reduce_to_obs: no return reads this */
+  double water_z;
+  double sigma;      /* LIDAR range noise */
+  double speckle;    /* sonar relative intensity noise */
+  double dropout_p;
+  double bin_width;
+  unsigned char groups[8]; /* mjNGROUP = 6 used */
+  double dirs[3 * MAXRAY]; /* body-frame unit rays (nray, 3) */
+} RayParams;
+
+int huauv_fast_sizeof_rays(void) { return (int)sizeof(RayParams); }
+
+/* normals: nray standard normals; uniforms: one per beam in the surface band, else NULL.
+ * out: the 20 (or nbeams) observation ranges. Returns the number of beams. */
+int huauv_fast_obs_ranges(const mjModel* m, mjData* d, const RayParams* R, const double* normals,
+                          const double* uniforms, double* out) {
+  const int n = R->nray;
+  const double* origin = d->site_xpos + 3 * R->site;
+  const double* rot = d->site_xmat + 9 * R->site;
+  double vec[3 * MAXRAY], dist[MAXRAY], nrm[3 * MAXRAY];
+  int geomid[MAXRAY];
+  for (int i = 0; i < n; i++) {
+    const double* u = R->dirs + 3 * i;
+    for (int k = 0; k < 3; k++)
+      vec[3 * i + k] = u[0] * rot[3 * k] + u[1] * rot[3 * k + 1] + u[2] * rot[3 * k + 2];
+  }
+  mj_multiRay(m, d, origin, vec, R->groups, 1, R->body_exclude, geomid, dist,
+              R->kind == 1 ? nrm : NULL, n, R->cutoff);
+  const double oz = origin[2];
+  const double nan = NAN;
+  if (R->kind == 0) {
+    for (int i = 0; i < n; i++) {
+      double r = dist[i];
+      if (geomid[i] < 0) r = nan;
+      if (r > R->cutoff) r = nan;
+      double hz = oz + vec[3 * i + 2] * (isnan(r) ? 0.0 : r);
+      if (hz < R->water_z) r = nan;
+      r += R->sigma * normals[i];
+      if (uniforms && uniforms[i] < R->dropout_p) r = nan;
+      r = clip(r, 0.0, R->cutoff);
+      r = r < R->obs_max ? r : (isnan(r) ? r : R->obs_max);
+      out[i] = isnan(r) ? R->obs_max : r;
+    }
+    return n;
+  }
+  const int ne = R->elev_rays;
+  const int nb = n / ne;
+  double s[MAXRAY];
+  int bins[MAXRAY];
+  for (int i = 0; i < n; i++) {
+    double r = dist[i];
+    if (geomid[i] < 0) r = nan;
+    if (r > R->cutoff) r = nan;
+    int hit = !isnan(r);
+    double rz = isnan(r) ? 0.0 : r;
+    double hz = oz + vec[3 * i + 2] * rz;
+    hit = hit && hz < R->water_z;
+    const double* nv = nrm + 3 * i;
+    const double* v = vec + 3 * i;
+    double strength = fabs(nv[0] * v[0] + nv[1] * v[1] + nv[2] * v[2]) * (hit ? 1.0 : 0.0);
+    double b = rz / R->bin_width;
+    double top = (double)(R->nbins - 1);
+    bins[i] = (int)(b < top ? b : top);
+    s[i] = strength * (1.0 + R->speckle * normals[i]);
+  }
+  for (int i = 0; i < nb; i++) {
+    int best = 0;
+    double best_total = 0.0;
+    for (int j = 0; j < ne; j++) {
+      double total = 0.0;
+      for (int k = 0; k < ne; k++)
+        total += (bins[i * ne + j] == bins[i * ne + k] ? 1.0 : 0.0) * s[i * ne + k];
+      if (j == 0 || total > best_total) {
+        best = j;
+        best_total = total;
+      }
+    }
+    double r = ((double)bins[i * ne + best] + 0.5) * R->bin_width;
+    if (best_total < 0.1) r = nan;
+    if (uniforms && uniforms[i] < R->dropout_p) r = nan;
+    r = r < R->obs_max ? r : (isnan(r) ? r : R->obs_max);
+    out[i] = isnan(r) ? R->obs_max : r;
+  }
+  return nb;
 }

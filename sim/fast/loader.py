@@ -22,7 +22,7 @@ import numpy as np
 from controllers.params import RHO_AIR_KGPM3
 from sim import medium
 
-ABI = 4
+ABI = 5
 NGRID_MAX = 512
 _DP = ctypes.POINTER(ctypes.c_double)
 
@@ -78,6 +78,29 @@ class Params(ctypes.Structure):
         ("k1", ctypes.c_double * 3),
         ("k2", ctypes.c_double * 3),
         ("emid", ctypes.c_double * 3),
+    ]
+
+
+MAXRAY = 128
+
+
+class RayParams(ctypes.Structure):
+    _fields_ = [
+        ("kind", ctypes.c_int),
+        ("site", ctypes.c_int),
+        ("body_exclude", ctypes.c_int),
+        ("nray", ctypes.c_int),
+        ("elev_rays", ctypes.c_int),
+        ("nbins", ctypes.c_int),
+        ("cutoff", ctypes.c_double),
+        ("obs_max", ctypes.c_double),
+        ("water_z", ctypes.c_double),
+        ("sigma", ctypes.c_double),
+        ("speckle", ctypes.c_double),
+        ("dropout_p", ctypes.c_double),
+        ("bin_width", ctypes.c_double),
+        ("groups", ctypes.c_ubyte * 8),
+        ("dirs", ctypes.c_double * (3 * MAXRAY)),
     ]
 
 
@@ -145,6 +168,8 @@ def _open() -> ctypes.CDLL:
         raise FastKernelError("Params layout mismatch")
     if lib.huauv_fast_sizeof_ctrl() != ctypes.sizeof(CtrlBinding):
         raise FastKernelError("CtrlBinding layout mismatch")
+    if lib.huauv_fast_sizeof_rays() != ctypes.sizeof(RayParams):
+        raise FastKernelError("RayParams layout mismatch")
     if lib.huauv_fast_state_size() != STATE_SIZE or lib.huauv_fast_record_size() != REC_SIZE:
         raise FastKernelError("state/record layout mismatch")
     if lib.huauv_fast_mj_version() != mujoco.mj_version():
@@ -153,6 +178,10 @@ def _open() -> ctypes.CDLL:
     f.restype = ctypes.c_int
     f.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.POINTER(Params), ctypes.c_void_p,
                   ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int]
+    g = lib.huauv_fast_obs_ranges
+    g.restype = ctypes.c_int
+    g.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.POINTER(RayParams), ctypes.c_void_p,
+                  ctypes.c_void_p, ctypes.c_void_p]
     return lib
 
 
@@ -235,3 +264,63 @@ def ou_factors(dt_s: float, sigma: float, tau_s: float) -> tuple[float, float]:
     """(e, noise) exactly as medium.OrnsteinUhlenbeck.step computes them."""
     e = math.exp(-dt_s / tau_s)
     return e, sigma * math.sqrt(1.0 - e * e)
+
+
+class ObsRanges:
+    """The observation's 20 ranges of Simulator.obs_ranges in one C call per scan:
+    RangeSensors.lidar/sonar(full=False) and reduce_to_obs, with the random draws made here by
+    the same Generator calls, in the same order and under the same conditions as sim/sensors.py
+    makes them."""
+
+    def __init__(self, lib: ctypes.CDLL, sim):
+        from sim import sensors as sn
+        from sim.model import RAY_GROUPS
+
+        rs = sim.ranges
+        nz = rs.noise
+        self._fn = lib.huauv_fast_obs_ranges
+        self._m, self._d = sim.m._address, sim.d._address
+        self._water_z = float(rs.water_z)
+        self._band = float(nz.surface_band_m)
+        self.obs_max = float(nz.lidar_max_range_m)
+        self.out = np.zeros(sn.OBS_BEAMS)
+        self._out_addr = self.out.ctypes.data
+        self.params = {}
+        for kind, site, buf, cutoff in (
+            ("lidar", rs.lidar_site, rs._lidar_obs, nz.lidar_max_range_m),
+            ("sonar", rs.sonar_site, rs._sonar_obs, nz.sonar_max_range_m),
+        ):
+            dirs = np.ascontiguousarray(buf.dirs_body, dtype=float)
+            if len(dirs) > MAXRAY:
+                raise FastKernelError(f"{len(dirs)} rays > {MAXRAY}")
+            P = RayParams()
+            P.kind = 0 if kind == "lidar" else 1
+            P.site = site
+            P.body_exclude = rs.body_id
+            P.nray = len(dirs)
+            P.elev_rays = sn.SONAR_ELEV_RAYS
+            P.nbins = sn.SONAR_BINS
+            P.cutoff = float(cutoff)
+            P.obs_max = self.obs_max
+            P.water_z = self._water_z
+            P.sigma = float(nz.lidar_sigma_m)
+            P.speckle = float(nz.sonar_speckle)
+            P.dropout_p = float(nz.surface_dropout_prob)
+            P.bin_width = float(nz.sonar_max_range_m / sn.SONAR_BINS)
+            P.groups[: len(RAY_GROUPS)] = [int(g) for g in RAY_GROUPS]
+            ctypes.memmove(P.dirs, dirs.ctypes.data, dirs.nbytes)
+            self.params[kind] = (ctypes.pointer(P), site, len(dirs))
+        self._n_beams = sn.OBS_BEAMS
+
+    def scan(self, kind: str, d, rng: np.random.Generator) -> np.ndarray:
+        """Call with mj_kinematics current. Returns a new array of the 20 ranges."""
+        pp, site, nray = self.params[kind]
+        z = float(d.site_xpos[site, 2])
+        wz = self._water_z
+        if (z <= wz) if kind == "lidar" else (z >= wz):  # the sensor is in the wrong medium
+            return np.full(self._n_beams, self.obs_max)
+        normals = rng.standard_normal(nray)
+        uniforms = rng.random(self._n_beams) if abs(z - wz) < self._band else None
+        self._fn(self._m, self._d, pp, normals.ctypes.data,
+                 uniforms.ctypes.data if uniforms is not None else None, self._out_addr)
+        return self.out.copy()
