@@ -248,8 +248,8 @@ class Simulator:
         on = bool(self.wind_on)
         st[S["wind_on"]] = 1.0 if on else 0.0
         st[S["wind_mean"]] = w.mean
+        st[S["wind"]] = w.state
         if on:
-            st[S["wind"]] = w.state
             st[S["wind_e"]], st[S["wind_noise"]] = fast.ou_factors(self.dt_ctrl_s, w.sigma, w.tau_s)
         st[S["current"]] = self.current
         if self._frozen is not None:

@@ -336,3 +336,23 @@ def test_obs_ranges_match_the_numpy_sensors(scn_name, request):
         close += (ra < 9.99).sum()
     assert kinds == {"lidar", "sonar"} and close > 300
     assert sims[0].rng.random() == sims[1].rng.random()
+
+
+def test_set_wind_after_reset_matches(env1):
+    """Wind switched on per episode (the env's way), with nav sensors drawing in between."""
+    sims = pair(env1, seed=5, nav_sensors=True)
+    p = sims[0].p
+    for s in sims:
+        s.reset((0.0, 0.0, 2.0))
+        s.set_wind((0.8, -0.3, 0.0), 0.3, 2.0)
+        s.set_rotor_command([p.hover_rotor_speed_air_radps()] * 4)
+    for _ in range(10):
+        for s in sims:
+            s.step(0.2)
+        assert_same(*sims)
+    assert np.abs(sims[1].wind.state - sims[1].wind.mean).max() > 0.01  # it gusted
+    for s in sims:  # and a new episode without wind: it blows as reset left it
+        s.reset((0.0, 0.0, 2.0))
+        s.step(0.2)
+    assert_same(*sims)
+    np.testing.assert_array_equal(sims[1].wind.state, sims[1].wind.mean)

@@ -55,7 +55,7 @@ enum {
   S_FRAC = 15,        /* 1 */
   S_ROTOR_WATER = 16, /* 4 */
   S_ROT = 20,         /* 9 */
-  S_WIND = 29,        /* 3: OU state (or the mean when wind is off) */
+  S_WIND = 29,        /* 3: OU state (blows unstepped when the wind is off) */
   S_WIND_MEAN = 32,   /* 3 */
   S_WIND_E = 35,      /* exp(-dt / tau) */
   S_WIND_NOISE = 36,  /* sigma sqrt(1 - e^2) */
@@ -246,15 +246,13 @@ static void update_medium(const Params* P, const mjModel* m, mjData* d, double* 
     st[S_ROTOR_WATER + i] = hz < P->water_z ? 1.0 : 0.0;
   }
 
-  /* wind: the OU state steps when on; when off the mean blows and the state is untouched */
-  const double* wind = st + S_WIND_MEAN;
+  /* wind: the OU state steps when on; when off it blows as it is, unstepped */
+  double* wind = st + S_WIND;
   if (st[S_WIND_ON] != 0.0 && wind_normal) {
-    double* ou = st + S_WIND;
     for (int k = 0; k < 3; k++) {
       double mean = st[S_WIND_MEAN + k];
-      ou[k] = mean + (ou[k] - mean) * st[S_WIND_E] + st[S_WIND_NOISE] * wind_normal[k];
+      wind[k] = mean + (wind[k] - mean) * st[S_WIND_E] + st[S_WIND_NOISE] * wind_normal[k];
     }
-    wind = ou;
   }
 
   /* buoyancy */
