@@ -97,6 +97,20 @@ class Simulator:
         self.seed(seed)
         self.reset()
 
+    # The kernel holds raw pointers into this m and d: pickles carry neither, and a copy gets
+    # its own kernel bound to its own m and d.
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state["_fast"] = state["_fast_ranges"] = None
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        if self.backend == "c":
+            lib = fast.load_library(required=True)
+            self._fast = fast.FastKernel(lib, self)
+            self._fast_ranges = fast.ObsRanges(lib, self)
+
     # -- lifecycle -----------------------------------------------------------------------
     def seed(self, seed: int) -> None:
         self.rng = np.random.default_rng(seed)

@@ -356,3 +356,41 @@ def test_set_wind_after_reset_matches(env1):
         s.step(0.2)
     assert_same(*sims)
     np.testing.assert_array_equal(sims[1].wind.state, sims[1].wind.mean)
+
+
+def test_pickled_simulator_gets_its_own_kernel(env1):
+    import pickle
+
+    a = Simulator(env1, SimConfig(backend="c", nav_sensors=False), seed=2)
+    a.reset((0.0, 0.0, 1.5))
+    a.step(0.2)
+    b = pickle.loads(pickle.dumps(a))
+    assert b.backend == "c" and b._fast._d_addr == b.d._address != a.d._address
+    for s in (a, b):
+        s.step(0.4)
+    np.testing.assert_array_equal(a.d.qpos, b.d.qpos)
+    np.testing.assert_array_equal(a.obs_ranges()[0], b.obs_ranges()[0])
+
+
+def test_without_the_library_auto_is_numpy_and_c_is_a_clear_error(tmp_path):
+    import subprocess
+    import sys
+
+    code = (
+        "from sim.scenario import load_scenario\n"
+        "from sim.simulator import SimConfig, Simulator\n"
+        "from sim.fast.loader import FastKernelError\n"
+        "s = Simulator(load_scenario('env1'), SimConfig(nav_sensors=False))\n"
+        "s.step(0.2)\n"
+        "print(s.backend)\n"
+        "try:\n"
+        "    Simulator(load_scenario('env1'), SimConfig(backend='c'))\n"
+        "except FastKernelError as e:\n"
+        "    print('error:', e)\n"
+    )
+    env = {**os.environ, "HUAUV_SIMFAST_BUILD_DIR": str(tmp_path)}
+    env.pop("HUAUV_SIM_BACKEND", None)
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         check=True).stdout.splitlines()
+    assert out[0] == "numpy"
+    assert out[1].startswith("error:") and "python -m sim.fast.build" in out[1]
