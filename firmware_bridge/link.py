@@ -1,0 +1,225 @@
+"""A MAVLink 2 link on any transport pymavlink's mavutil opens by URL (udpin:, udpout:, tcp:,
+tcpin:, serial device), with hardened parsing and an optional tlog.
+
+Parsing: every UDP datagram is parsed on its own (a frame never spans datagrams), so garbage
+in one datagram cannot corrupt the next; streams (TCP, serial) keep one parser buffer. A
+datagram that holds no valid frame is dropped and counted in `stats.bad_datagrams`; every bad
+segment (bad prefix, bad CRC, truncated frame, unknown message id) is counted in
+`stats.bad_frames`. On a UDP server (udpin:) a peer becomes a telemetry destination only once
+it has sent a valid frame, so a stray or hostile sender is never streamed to.
+
+Sending is always MAVLink 2; MAVLink 1 frames are understood on receipt.
+"""
+
+from __future__ import annotations
+
+import os
+import select
+import socket
+import struct
+import time
+from dataclasses import dataclass
+
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from firmware_bridge.clock import Clock, SystemClock
+
+UDP_MAX = 65535
+_RCVBUF = 4 * 1024 * 1024
+
+
+@dataclass
+class LinkStats:
+    datagrams: int = 0  # UDP datagrams or stream reads
+    bytes: int = 0
+    frames: int = 0  # valid frames of known messages
+    bad_datagrams: int = 0  # datagrams without a single valid frame (dropped)
+    bad_frames: int = 0  # bad segments: prefix, CRC, length, truncation, unknown id
+    sent: int = 0
+
+
+def _new_parser(sysid: int, compid: int) -> mavlink2.MAVLink:
+    p = mavlink2.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+    p.robust_parsing = True
+    return p
+
+
+def valid_messages(data: bytes, sysid: int = 0, compid: int = 0) -> tuple[list, int]:
+    """Parse one datagram on its own: (valid messages, bad segments). Used by the link and by
+    anything that must predict what the link accepts."""
+    p = _new_parser(sysid, compid)
+    good, bad = [], 0
+    try:
+        msgs = p.parse_buffer(data) or []
+    except Exception:  # robust parsing should not raise; a parser bug must not crash us
+        return [], 1
+    for m in msgs:
+        t = m.get_type()
+        if t == "BAD_DATA" or t.startswith("UNKNOWN"):
+            bad += 1
+        else:
+            good.append(m)
+    if p.buf_len() > 0:  # a truncated frame at the end of the datagram
+        bad += 1
+    return good, bad
+
+
+class Link:
+    """One MAVLink endpoint. `poll()` returns the valid messages received; `mav` has the
+    pymavlink *_send helpers (MAVLink 2); `wait(timeout)` blocks until data may be readable."""
+
+    def __init__(
+        self,
+        url: str,
+        source_system: int,
+        source_component: int,
+        clock: Clock | None = None,
+        tlog_path: str | os.PathLike | None = None,
+        udp_peer_timeout_s: float = 10.0,
+    ):
+        self.url = url
+        self.clock = clock if clock is not None else SystemClock()
+        self.sysid = int(source_system)
+        self.compid = int(source_component)
+        try:
+            conn = mavutil.mavlink_connection(
+                url, source_system=self.sysid, source_component=self.compid, autoreconnect=True
+            )
+        except (OSError, ValueError) as err:
+            raise ValueError(f"cannot open MAVLink URL {url!r}: {err}") from err
+        self.conn = conn
+        # MAVLink 2 on the wire without touching pymavlink's process-wide MAVLINK20 switch
+        conn.mav = mavlink2.MAVLink(conn, srcSystem=self.sysid, srcComponent=self.compid)
+        conn.mav.robust_parsing = True
+        conn.WIRE_PROTOCOL_VERSION = "2.0"
+        conn.first_byte = False
+        self.mav = conn.mav
+        self.datagram = isinstance(conn, mavutil.mavudp)
+        self._server = self.datagram and bool(getattr(conn, "udp_server", False))
+        if self.datagram:
+            try:
+                conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, _RCVBUF)
+            except OSError:
+                pass
+            if hasattr(conn, "timeout"):
+                conn.timeout = udp_peer_timeout_s
+        self._stream_parser = _new_parser(self.sysid, self.compid)
+        self.stats = LinkStats()
+        self._tlog = open(tlog_path, "wb") if tlog_path is not None else None  # noqa: SIM115
+        self.mav.set_send_callback(self._on_send)
+
+    # -- receiving -----------------------------------------------------------------------
+    def fileno(self) -> int | None:
+        fd = getattr(self.conn, "fd", None)
+        return fd if isinstance(fd, int) and fd >= 0 else None
+
+    def wait(self, timeout_s: float) -> None:
+        """Sleep until the link may have data or the timeout passes."""
+        timeout_s = max(0.0, float(timeout_s))
+        fd = self.fileno()
+        if fd is None:
+            time.sleep(timeout_s)
+            return
+        try:
+            select.select([fd], [], [], timeout_s)
+        except (OSError, ValueError):
+            time.sleep(min(timeout_s, 0.001))
+
+    def poll(self, max_reads: int = 256) -> list:
+        """Read what is pending (at most max_reads datagrams or reads); return valid messages."""
+        out: list = []
+        for _ in range(max_reads):
+            if self.datagram:
+                got = self._read_datagram()
+                if got is None:
+                    break
+                out.extend(got)
+            else:
+                try:
+                    data = self.conn.recv(4096)
+                except (OSError, ValueError):
+                    break
+                if not data:
+                    break
+                self.stats.datagrams += 1
+                self.stats.bytes += len(data)
+                out.extend(self._parse_stream(bytes(data)))
+        if out and self._tlog is not None:
+            self._log(out)
+        return out
+
+    def _read_datagram(self) -> list | None:
+        c = self.conn
+        try:
+            data, addr = c.port.recvfrom(UDP_MAX)
+        except (BlockingIOError, InterruptedError):
+            return None
+        except OSError:  # ECONNREFUSED after an ICMP port-unreachable, etc.
+            return None
+        self.stats.datagrams += 1
+        self.stats.bytes += len(data)
+        good, bad = valid_messages(data, self.sysid, self.compid)
+        self.stats.bad_frames += bad
+        if not good:
+            self.stats.bad_datagrams += 1
+            return []
+        self.stats.frames += len(good)
+        if self._server and hasattr(c, "clients"):
+            c.clients.add(addr)
+            c.clients_last_alive[addr] = time.time()
+        elif getattr(c, "broadcast", False):
+            c.last_address = addr
+        return good
+
+    def _parse_stream(self, data: bytes) -> list:
+        p = self._stream_parser
+        try:
+            msgs = p.parse_buffer(data) or []
+        except Exception:
+            self._stream_parser = _new_parser(self.sysid, self.compid)
+            self.stats.bad_frames += 1
+            return []
+        good = []
+        for m in msgs:
+            t = m.get_type()
+            if t == "BAD_DATA" or t.startswith("UNKNOWN"):
+                self.stats.bad_frames += 1
+            else:
+                good.append(m)
+        self.stats.frames += len(good)
+        return good
+
+    # -- sending -------------------------------------------------------------------------
+    def send(self, msg) -> None:
+        self.mav.send(msg)
+
+    def _on_send(self, msg) -> None:
+        self.stats.sent += 1
+        if self._tlog is not None:
+            self._log([msg])
+
+    def _log(self, msgs) -> None:
+        usec = int(self.clock.unix() * 1e6)
+        for m in msgs:
+            try:
+                self._tlog.write(struct.pack(">Q", usec) + bytes(m.get_msgbuf()))
+            except (OSError, ValueError, TypeError):
+                pass
+
+    @property
+    def peers(self) -> int:
+        """UDP server: how many peers we stream to (others: 1)."""
+        return len(getattr(self.conn, "clients", ())) if self._server else 1
+
+    def close(self) -> None:
+        if self._tlog is not None:
+            try:
+                self._tlog.close()
+            except OSError:
+                pass
+            self._tlog = None
+        try:
+            self.conn.close()
+        except Exception:
+            pass
