@@ -49,7 +49,8 @@ def sample_batch(nav: NavSensors, rec: np.ndarray, first_tick: int) -> list[Meas
     z = nav.rng.standard_normal(int(ends[-1]))
     start = ends - counts
 
-    gyro = accel = None
+    # Everything per message is computed here as arrays; the loop below only builds messages.
+    gyro_rows = accel_rows = quat_rows = ()
     if imu.any():
         idx = np.flatnonzero(imu)
         zi = z[start[idx, None] + np.arange(12)]
@@ -66,32 +67,44 @@ def sample_batch(nav: NavSensors, rec: np.ndarray, first_tick: int) -> list[Meas
         f_b = np.einsum("kji,kj->ki", rot, rec[idx, 20:23] - _G_W)
         gyro = omega + g_bias + im.gyro_noise_density_radpsrthz / math.sqrt(dt) * zi[:, 6:9]
         accel = f_b + a_bias + im.accel_noise_density_mps2rthz / math.sqrt(dt) * zi[:, 9:12]
-        row = np.full(n, -1)
-        row[idx] = np.arange(len(idx))
+        gyro_rows, accel_rows, quat_rows = list(gyro), list(accel), list(quat[idx])
+    off = start + 12 * imu  # where each tick's position draws begin
+    pz, uz, dz, bz = nz.positioning, nz.usbl, nz.depth, nz.baro
+    fix_rows = usbl_rows = usbl_sig = ()
+    if fix.any():
+        i = np.flatnonzero(fix)
+        fix_rows = list(pos[i] + np.asarray(pz.sigma_m) * z[off[i, None] + np.arange(3)])
+    if usbl.any():
+        usbl_sig, usbl_rows = [], []
+        for i in np.flatnonzero(usbl).tolist():  # 2 Hz: per fix, exactly as sample() does
+            slant = float(np.linalg.norm(pos[i] - np.asarray(uz.transceiver_m)))
+            sig = np.full(3, uz.sigma_floor_m + uz.sigma_fraction_of_range * slant)
+            o = int(off[i] + 3 * fix[i])
+            usbl_sig.append(sig)
+            usbl_rows.append(pos[i] + sig * z[o:o + 3])
+    off_d = off + 3 * fix + 3 * usbl
+    depth_v = -height + dz.sigma_m * z[np.minimum(off_d, len(z) - 1)]
+    baro_v = height + bz.sigma_m * z[np.minimum(off_d + depth, len(z) - 1)]
 
     out: list[Measurement] = []
-    pz, uz, dz, bz = nz.positioning, nz.usbl, nz.depth, nz.baro
-    for i in np.flatnonzero(counts).tolist():
-        t_s = float(t[i])
-        o = int(start[i])
-        if imu[i]:
-            r = row[i]
-            out.append(ImuSample(t_s, gyro[r], accel[r]))
-            out.append(AttitudeSample(t_s, quat[i].copy()))
-            o += 12
-        if fix[i]:
-            sig = np.asarray(pz.sigma_m)
-            out.append(PositionFix(t_s, pos[i] + sig * z[o:o + 3], sig, pz.source))
-            o += 3
-        if usbl[i]:
-            slant = float(np.linalg.norm(pos[i] - np.asarray(uz.transceiver_m)))
-            s = uz.sigma_floor_m + uz.sigma_fraction_of_range * slant
-            sig = np.full(3, s)
-            out.append(UsblFix(t_s, pos[i] + sig * z[o:o + 3], sig))
-            o += 3
-        if depth[i]:
-            out.append(DepthReading(t_s, -height[i] + dz.sigma_m * z[o], dz.sigma_m))
-            o += 1
-        if baro[i]:
-            out.append(BaroReading(t_s, height[i] + bz.sigma_m * z[o], bz.sigma_m))
+    tl = t.tolist()
+    flags = zip(imu.tolist(), fix.tolist(), usbl.tolist(), depth.tolist(), baro.tolist(),
+                strict=True)
+    ki = kf = ku = 0
+    for i, (f_imu, f_fix, f_usbl, f_depth, f_baro) in enumerate(flags):
+        t_s = tl[i]
+        if f_imu:
+            out.append(ImuSample(t_s, gyro_rows[ki], accel_rows[ki]))
+            out.append(AttitudeSample(t_s, quat_rows[ki]))
+            ki += 1
+        if f_fix:
+            out.append(PositionFix(t_s, fix_rows[kf], np.asarray(pz.sigma_m), pz.source))
+            kf += 1
+        if f_usbl:
+            out.append(UsblFix(t_s, usbl_rows[ku], usbl_sig[ku]))
+            ku += 1
+        if f_depth:
+            out.append(DepthReading(t_s, depth_v[i], dz.sigma_m))
+        if f_baro:
+            out.append(BaroReading(t_s, baro_v[i], bz.sigma_m))
     return out
