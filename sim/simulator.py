@@ -324,8 +324,10 @@ class Simulator:
         self._fast_unpack(st, done)
         if rec is not None:
             self._fast_nav(rec[:done], first)
-        if done != n:
-            raise fast.FastKernelError("the controller's generated function returned an error")
+        if done != n:  # as GeometricController.update raises it on the Python path
+            from controllers.native import KernelError
+
+            raise KernelError("huauv_ctrl_step returned an error")
 
     # -- reading -------------------------------------------------------------------------
     def state(self) -> VehicleState:
