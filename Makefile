@@ -17,20 +17,22 @@ $(STAMP): pyproject.toml
 	$(MAKE) --no-print-directory -s build-c
 	touch $(STAMP)
 
-# Compile the committed CasADi-generated C into a shared library (skipped quietly with no compiler).
+# Compile the committed CasADi-generated C and the sim's C kernel into shared libraries
+# (no-ops when up to date; with no compiler the pure-Python paths run instead).
 build-c:
 	-$(BIN)/python -m controllers.build
+	-$(BIN)/python -m sim.fast.build
 
-demo: $(STAMP)
+demo: $(STAMP) build-c
 	$(BIN)/huauv demo
 
-test: $(STAMP)
+test: $(STAMP) build-c
 	$(BIN)/python -m pytest
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
 
-bench: $(STAMP)
+bench: $(STAMP) build-c
 	$(BIN)/huauv bench sim --json
 	$(BIN)/huauv bench controller --json
 	$(BIN)/huauv bench ekf --json

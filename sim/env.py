@@ -21,6 +21,7 @@ import gymnasium as gym
 import numpy as np
 
 from sim import observation as ob
+from sim.fast import ControllerHook
 from sim.generator import generate_scenario
 from sim.localization import make_localizer, needs_nav_sensors, yaw_of_quat
 from sim.scenario import Scenario, load_scenario
@@ -162,13 +163,8 @@ class NavEnv(gym.Env):
         from controllers.types import VelocitySetpoint
 
         sp = VelocitySetpoint(velocity_mps=cmd.world_velocity(yaw), yaw_rad=yaw + cmd.yaw_change_rad)
-        ctrl, dt = self.controller, sim.dt_ctrl_s
-
-        def hook(state, t):
-            rotor_cmd, _status = ctrl.update(state, sp, dt)
-            return rotor_cmd
-
-        sim.set_controller(hook)
+        # A ControllerHook lets the sim's C kernel run the controller's generated C per tick.
+        sim.set_controller(ControllerHook(self.controller, sp, sim.dt_ctrl_s))
         sim.contact_seen = False
         sim.step(ob.STEP_S)
         if sim.d.qpos[2] >= self.scenario.tank.water_z:
