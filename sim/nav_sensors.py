@@ -59,7 +59,7 @@ class NavSensors:
         quat_wxyz: np.ndarray,
         rot_wb: np.ndarray,
         omega_b: np.ndarray,
-        acc_w: np.ndarray,
+        acc_w: np.ndarray,  # mean world acceleration over the IMU sample (velocity change / dt)
     ) -> list[Measurement]:
         n, rng = self.noise, self.rng
         out: list[Measurement] = []

@@ -201,6 +201,7 @@ class Simulator:
             cmd = self._controller(self.state(), float(d.time))
             self.rotor_cmd_radps = np.asarray(cmd.rotor_speed_radps, dtype=float)
         self._apply_rotors()
+        v0 = d.qvel[0:3].copy()
         mujoco.mj_step(self.m, d, nstep=self.n_sub)
         if d.ncon:
             self.contact_seen = True
@@ -214,7 +215,7 @@ class Simulator:
         if self.nav is not None:
             self.measurements.extend(
                 self.nav.sample(self.tick, float(d.time), d.qpos[0:3], d.qpos[3:7],
-                                self._rot.reshape(3, 3), d.qvel[3:6], d.qacc[0:3])
+                                self._rot.reshape(3, 3), d.qvel[3:6], (d.qvel[0:3] - v0) / self.dt_ctrl_s)
             )
 
     def _apply_rotors(self) -> None:

@@ -335,6 +335,9 @@ static int run_ticks(mjModel* m, mjData* d, const Params* P, double* st, CtrlBin
   for (int t = 0; t < nticks; t++) {
     if (ctrl && controller_tick(d, st, ctrl)) return t;
     apply_rotors(P, d, st);
+    /* the IMU reports the mean acceleration over its sample (as a MEMS IMU's anti-alias filter
+     * averages), i.e. the velocity change over the tick, not the last sub-step's qacc */
+    double v0[3] = {d->qvel[0], d->qvel[1], d->qvel[2]};
     for (int k = 0; k < P->n_sub; k++) mj_step(m, d);
     if (d->ncon) st[S_CONTACT] = 1.0;
     if (st[S_FROZEN] != 0.0) {
@@ -352,7 +355,8 @@ static int run_ticks(mjModel* m, mjData* d, const Params* P, double* st, CtrlBin
       memcpy(r + R_QPOS, d->qpos, sizeof(double) * 7);
       memcpy(r + R_ROT, st + S_ROT, sizeof(double) * 9);
       memcpy(r + R_OMEGA, d->qvel + 3, sizeof(double) * 3);
-      memcpy(r + R_ACC, d->qacc, sizeof(double) * 3);
+      double dt_tick = P->n_sub * m->opt.timestep;
+      for (int k = 0; k < 3; k++) r[R_ACC + k] = (d->qvel[k] - v0[k]) / dt_tick;
     }
   }
   return nticks;
