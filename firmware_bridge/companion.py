@@ -114,7 +114,10 @@ class VehicleLink:
         if tb is not None and t != "SET_POSITION_TARGET_LOCAL_NED":
             self.vehicle_time_s = max(self.vehicle_time_s, tb * 1e-3)
         if t == "COMMAND_ACK":
-            self.acks.append(m)
+            # an ACK names whom it answers (MAVLink 2); another client's is not ours
+            if getattr(m, "target_system", 0) in (0, self.link.sysid) and \
+                    getattr(m, "target_component", 0) in (0, self.link.compid):
+                self.acks.append(m)
         elif t == "STATUSTEXT":
             self.statustexts.append((self.vehicle_time_s, m.severity, m.text))
         elif t == "PARAM_VALUE":
