@@ -1,0 +1,395 @@
+"""`huauv fly --mavlink URL --policy P --target X,Y,Z`: the companion-side navigator, against
+this project's SITL, ArduPilot (GUIDED) or PX4 (OFFBOARD) alike.
+
+It connects, waits for the autopilot's HEARTBEAT, asks for the telemetry it needs
+(SET_MESSAGE_INTERVAL), lets its EKF converge on the pad, sets GUIDED (OFFBOARD on PX4), arms,
+and then every 0.2 s of *vehicle* time (the telemetry's time_boot_ms, so lockstep SITL runs and
+real vehicles look the same to it):
+
+    telemetry -> sim.measurements messages -> EKF (huauv_stack.ekf) -> relative target
+    OBSTACLE_DISTANCE -> the 20 ranges;  + the previous action  -> the 26-d observation
+    policy.act(obs) -> (forward, vertical, yaw change) -> SET_POSITION_TARGET_LOCAL_NED:
+    heading-aligned body-frame velocity (MAV_FRAME_BODY_NED) and a yaw rate (type_mask 0x05C7),
+    stamped with the vehicle time it answers
+
+The observation uses nothing but MAVLink telemetry through the EKF. LOCAL_POSITION_NED (the
+autopilot's own estimate; ground truth on the SITL) only paces the steps and is logged beside
+the EKF for the report. The mission ends on arrival (EKF distance < 0.5 m), on a range below
+0.5 m (the task's collision rule), after the step limit, or when the link goes stale; on any
+exit, Ctrl-C included, the vehicle is put in hold (LOITER) and disarmed if the autopilot allows
+it (in water or landed; in the air it stays in hold). A tlog of the whole session is written.
+
+Imports neither mujoco nor torch (a learned policy runs as numpy or ONNX); only `--policy bba`
+currently pulls in mujoco, through huauv_stack.bba.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import signal
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from huauv_stack.errors import UserError
+
+NEEDED_STREAMS_HZ = {  # message id -> rate the navigator asks for (vehicle time)
+    30: 50.0,  # ATTITUDE
+    32: 50.0,  # LOCAL_POSITION_NED
+    105: 50.0,  # HIGHRES_IMU
+    24: 10.0,  # GPS_RAW_INT
+    124: 2.0,  # GPS2_RAW
+    29: 50.0,  # SCALED_PRESSURE
+    137: 50.0,  # SCALED_PRESSURE2
+    330: 5.0,  # OBSTACLE_DISTANCE
+}
+
+
+def _vector(text: str, what: str) -> np.ndarray:
+    try:
+        v = np.array([float(x) for x in text.split(",")])
+    except ValueError:
+        raise UserError(f"{what}: {text!r} is not X,Y,Z") from None
+    if v.shape != (3,) or not np.isfinite(v).all():
+        raise UserError(f"{what}: {text!r} must be three finite numbers X,Y,Z")
+    return v
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("fly", help="companion-side navigator: fly a policy to a target over MAVLink")
+    p.add_argument("--mavlink", default="udpout:127.0.0.1:14550",
+                   help="autopilot URL (pymavlink): udpout:HOST:PORT (default udpout:127.0.0.1:14550, "
+                        "the SITL's default), udpin:, tcp:HOST:PORT, or a serial device")
+    p.add_argument("--policy", default="bba", help="bba, bundled:NAME, a policy .npz or run folder, or .onnx")
+    p.add_argument("--target", default=None, metavar="X,Y,Z",
+                   help="target in the world frame (m; x east, y north, z up, origin on the water surface)")
+    p.add_argument("--scenario", default=None, help="take the water level (and, with --task, the target) "
+                                                  "from this scenario")
+    p.add_argument("--task", default=None, choices=("air-water", "water-air"), help="with --scenario")
+    p.add_argument("--water-z", type=float, default=None, help="water surface height, m (default 0)")
+    p.add_argument("--noise", default="tank", help="sensor noise profile the EKF assumes (sim.noise)")
+    p.add_argument("--yaw", choices=("rate", "angle"), default="rate",
+                   help="send the yaw change as a yaw rate (default) or as an absolute yaw")
+    p.add_argument("--max-steps", type=int, default=500)
+    p.add_argument("--pad-s", type=float, default=1.0, help="vehicle seconds of telemetry before arming")
+    p.add_argument("--link-timeout", type=float, default=3.0, help="wall seconds without telemetry = lost")
+    p.add_argument("--connect-timeout", type=float, default=60.0)
+    p.add_argument("--tlog", default=None, help="telemetry log (default fly-<time>.tlog in the cwd)")
+    p.add_argument("--json", dest="json_out", default=None, metavar="FILE", help="write the mission summary")
+    p.add_argument("--trace", default=None, metavar="FILE.npz", help="write the per-step trace")
+    p.add_argument("--no-disarm", action="store_true", help="on exit only hold, never disarm")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=run)
+
+
+@dataclass
+class MissionResult:
+    outcome: str = "aborted"  # arrived | collision | timeout | link_lost | refused | aborted
+    steps: int = 0
+    t_air_s: float = 0.0
+    t_water_s: float = 0.0
+    final_distance_ekf_m: float = math.nan
+    final_distance_autopilot_m: float = math.nan
+    max_ekf_error_m: float = 0.0  # |EKF - LOCAL_POSITION_NED| (the estimate's error on the SITL)
+    wall_s: float = 0.0
+    vehicle_s: float = 0.0
+    policy: str = ""
+    target: list = field(default_factory=list)
+    notes: list = field(default_factory=list)
+
+
+class PolicyAdapter:
+    """bba (wants a context), a numpy policy, or an ONNX policy behind one act(obs, ctx)."""
+
+    def __init__(self, spec: str):
+        self.spec = spec
+        self.wants_context = False
+        if spec == "bba":
+            from huauv_stack.bba import BBA
+
+            self.policy = BBA()
+            self.wants_context = True
+            return
+        from huauv_stack.evaluation import resolve_policy_path
+
+        path = resolve_policy_path(spec)
+        if path.suffix == ".onnx":
+            try:
+                from huauv_stack.onnx_policy import OnnxPolicy
+            except ImportError as err:
+                raise UserError(f"--policy {spec}: ONNX runtime support missing ({err})") from None
+            self.policy = OnnxPolicy(path)
+            return
+        from huauv_stack.agents.policy import load_policy
+
+        try:
+            self.policy = load_policy(path)
+        except (FileNotFoundError, ValueError) as err:
+            raise UserError(f"--policy {spec}: {err}") from None
+
+    def reset(self) -> None:
+        self.policy.reset()
+
+    def act(self, obs, range_sensor: str, altitude_m: float) -> np.ndarray:
+        if self.wants_context:
+            from huauv_stack.bba import NavContext
+
+            return self.policy.act(obs, NavContext(range_sensor, altitude_m))
+        return self.policy.act(obs)
+
+
+class Navigator:
+    """One mission over one VehicleLink. `run()` returns a MissionResult; `trace` holds per-step
+    rows (vehicle time, EKF xyz, autopilot xyz, action, min range)."""
+
+    def __init__(self, vehicle, policy: PolicyAdapter, target, water_z: float = 0.0, noise: str = "tank",
+                 yaw_mode: str = "rate", max_steps: int = 500, pad_s: float = 1.0, link_timeout_s: float = 3.0,
+                 log=None, progress=None, disarm_on_exit: bool = True):
+        from huauv_stack.ekf.filter import RelativeEkf
+        from huauv_stack.ekf.params import EkfParams
+        from sim import observation as ob
+
+        self.v = vehicle
+        self.policy = policy
+        self.target = np.asarray(target, float)
+        self.water_z = float(water_z)
+        self.ob = ob
+        self.ekf = RelativeEkf(EkfParams.from_profile(noise, water_z_m=self.water_z))
+        self.yaw_mode = yaw_mode
+        self.max_steps = max_steps
+        self.pad_s = pad_s
+        self.link_timeout_s = link_timeout_s
+        self.log = log or (lambda s: None)
+        self.progress = progress or (lambda s: None)
+        self.disarm_on_exit = disarm_on_exit
+        self.trace: list[list[float]] = []
+        self.result = MissionResult(policy=policy.spec, target=self.target.tolist())
+
+    # -- helpers ---------------------------------------------------------------------------
+    def _feed_ekf(self) -> None:
+        self.ekf.process_all(self.v.drain_measurements())
+
+    def _autopilot_pos(self) -> np.ndarray | None:
+        m = self.v.last.get("LOCAL_POSITION_NED")
+        return None if m is None else np.array([m.y, m.x, -m.z])
+
+    def _wait_time(self, t_s: float) -> None:
+        """Poll until LOCAL_POSITION_NED reaches vehicle time t_s; raise on a stale link."""
+        v = self.v
+        last_rx = time.monotonic()
+        while True:
+            m = v.last.get("LOCAL_POSITION_NED")
+            if m is not None and m.time_boot_ms * 1e-3 >= t_s - 1e-6:
+                return
+            if v.poll(0.05):
+                last_rx = time.monotonic()
+            elif time.monotonic() - last_rx > self.link_timeout_s:
+                raise TimeoutError("telemetry stopped")
+
+    # -- the mission -----------------------------------------------------------------------
+    def run(self) -> MissionResult:
+        v, r = self.v, self.result
+        wall0 = time.monotonic()
+        try:
+            self._prepare()
+            self._fly()
+        except TimeoutError as err:
+            r.outcome = "link_lost"
+            r.notes.append(str(err))
+            self.log(f"link lost: {err}")
+        except KeyboardInterrupt:
+            r.outcome = "aborted"
+            r.notes.append("interrupted")
+            self.log("interrupted: holding")
+            raise
+        finally:
+            r.wall_s = round(time.monotonic() - wall0, 3)
+            self._safe_exit()
+        return r
+
+    def _prepare(self) -> None:
+        v = self.v
+        for mid, hz in NEEDED_STREAMS_HZ.items():
+            try:
+                res = v.set_message_interval(mid, hz)
+            except TimeoutError:
+                res = None
+            if res != 0:
+                self.result.notes.append(f"stream {mid}: SET_MESSAGE_INTERVAL result {res}")
+        self._wait_time(0.0)
+        t0 = v.vehicle_time_s
+        self.log(f"telemetry flowing at vehicle time {t0:.2f} s; letting the EKF converge for {self.pad_s:g} s")
+        deadline = time.monotonic() + max(30.0, 10 * self.pad_s)
+        while True:
+            self._wait_time(v.vehicle_time_s + 0.1)
+            self._feed_ekf()
+            ready = self.ekf.initialized and self.ekf.have_attitude and v.ranges is not None
+            if ready and v.vehicle_time_s >= t0 + self.pad_s:
+                break
+            if time.monotonic() > deadline:
+                what = [n for n, ok in (("a position fix", self.ekf.initialized), ("ATTITUDE", self.ekf.have_attitude),
+                                        ("OBSTACLE_DISTANCE", v.ranges is not None)) if not ok]
+                raise TimeoutError(f"no {', '.join(what)} from the autopilot")
+        res = v.set_mode("GUIDED")
+        if res != 0:
+            self.result.outcome = "refused"
+            raise TimeoutError(f"GUIDED refused (MAV_RESULT {res})")
+        res = v.arm()
+        if res != 0:
+            self.result.outcome = "refused"
+            raise TimeoutError(f"arming refused (MAV_RESULT {res})")
+        self.log("GUIDED, armed")
+
+    def _fly(self) -> None:
+        v, r, ob = self.v, self.result, self.ob
+        self.policy.reset()
+        prev_action = np.zeros(ob.ACT_DIM)
+        self._wait_time(v.vehicle_time_s)
+        t_start = v.last["LOCAL_POSITION_NED"].time_boot_ms * 1e-3
+        t = t_start
+        for step in range(self.max_steps + 1):
+            self._wait_time(t)
+            t = v.last["LOCAL_POSITION_NED"].time_boot_ms * 1e-3  # the instant we answer
+            self._feed_ekf()
+            self.ekf.predict_to(t)
+            pos, yaw = self.ekf.position, self.ekf.yaw
+            ranges, kind, _t_r = v.ranges
+            vals = ob.target_values(pos, yaw, self.target)
+            obs = ob.build_observation(ranges, prev_action, vals)
+            ap = self._autopilot_pos()
+            dist_ap = float(np.linalg.norm(self.target - ap)) if ap is not None else math.nan
+            err = float(np.linalg.norm(pos - ap)) if ap is not None else math.nan
+            r.max_ekf_error_m = max(r.max_ekf_error_m, err if math.isfinite(err) else 0.0)
+            r.final_distance_ekf_m, r.final_distance_autopilot_m = float(vals[0]), dist_ap
+            r.steps, r.vehicle_s = step, round(t - t_start, 3)
+            min_range = float(np.min(ranges))
+            if vals[0] < ob.ARRIVAL_M:
+                r.outcome = "arrived"
+            elif min_range < ob.COLLISION_RANGE_M:
+                r.outcome = "collision"
+            elif step >= self.max_steps:
+                r.outcome = "timeout"
+            medium = "air" if (ap[2] if ap is not None else pos[2]) >= self.water_z else "water"
+            self.progress(f"step {step:3d}  t {t - t_start:6.1f} s  dist {vals[0]:5.2f} m  "
+                          f"ekf ({pos[0]:5.2f}, {pos[1]:5.2f}, {pos[2]:5.2f})  {medium:5s} {kind:5s} "
+                          f"min range {min_range:4.2f} m")
+            if r.outcome in ("arrived", "collision", "timeout"):
+                self.trace.append([t, *pos, *(ap if ap is not None else [math.nan] * 3), 0, 0, 0, min_range])
+                return
+            action = np.asarray(self.policy.act(obs, kind, float(pos[2] - self.water_z)), float)
+            cmd = ob.scale_action(action)
+            fwd, up = cmd.forward_mps, cmd.vertical_mps
+            if self.yaw_mode == "angle":
+                from firmware_bridge.frames import yaw_enu_to_ned
+
+                v.send_velocity((fwd, 0.0, -up), yaw=yaw_enu_to_ned(yaw + cmd.yaw_change_rad), frame=8, stamp_s=t)
+            else:
+                v.send_velocity((fwd, 0.0, -up), yaw_rate=-cmd.yaw_rate_radps, frame=8, stamp_s=t)
+            self.trace.append([t, *pos, *(ap if ap is not None else [math.nan] * 3), *action, min_range])
+            prev_action = action
+            if medium == "air":
+                r.t_air_s += ob.STEP_S
+            else:
+                r.t_water_s += ob.STEP_S
+            t = t + ob.STEP_S
+
+    def _safe_exit(self) -> None:
+        v = self.v
+        try:
+            if v.heartbeat is None:
+                return
+            res = v.set_mode("LOITER")
+            self.log(f"exit: hold (LOITER) -> MAV_RESULT {res}")
+            if self.disarm_on_exit:
+                res = v.disarm()
+                self.log("exit: disarmed" if res == 0 else "exit: disarm refused (airborne): holding")
+        except (TimeoutError, OSError) as err:
+            self.log(f"exit: {err}")
+
+
+def run(args) -> int:
+    from firmware_bridge.companion import VehicleLink
+    from firmware_bridge.telemetry import DecoderConfig
+    from sim.noise import profile
+
+    water_z = 0.0
+    target = None
+    if args.scenario:
+        from sim.scenario import load_scenario
+
+        sc = load_scenario(args.scenario)
+        water_z = sc.tank.water_z
+        if args.task:
+            target = np.asarray(sc.task(args.task).target, float)
+    if args.water_z is not None:
+        water_z = args.water_z
+    if args.target is not None:
+        target = _vector(args.target, "--target")
+    if target is None:
+        raise UserError("give --target X,Y,Z (or --scenario S --task T)")
+    if args.max_steps < 1:
+        raise UserError("--max-steps must be >= 1")
+    try:
+        noise = profile(args.noise)
+    except (KeyError, ValueError) as err:
+        raise UserError(f"--noise: {err}") from None
+    policy = PolicyAdapter(args.policy)
+    tlog = args.tlog or time.strftime("fly-%Y%m%d-%H%M%S.tlog")
+    decoder = DecoderConfig(baro_sigma_m=noise.baro.sigma_m, depth_sigma_m=noise.depth.sigma_m)
+
+    def log(text: str) -> None:
+        if not args.quiet:
+            print(f"[fly] {text}", file=sys.stderr, flush=True)
+
+    tty = sys.stderr.isatty()
+    last_print = [0.0]
+
+    def progress(text: str) -> None:
+        if args.quiet:
+            return
+        now = time.monotonic()
+        if tty:
+            print("\r" + text, end="", file=sys.stderr, flush=True)
+        elif now - last_print[0] >= 1.0:
+            last_print[0] = now
+            print(text, file=sys.stderr, flush=True)
+
+    try:
+        vehicle = VehicleLink(args.mavlink, tlog_path=tlog, decoder=decoder)
+    except ValueError as err:
+        raise UserError(str(err)) from None
+    nav = Navigator(vehicle, policy, target, water_z, args.noise, args.yaw, args.max_steps, args.pad_s,
+                    args.link_timeout, log, progress, not args.no_disarm)
+
+    def on_term(signum, frame):
+        raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGTERM, on_term)
+    code = 1
+    try:
+        log(f"connecting to {args.mavlink}; target {tuple(np.round(target, 3))}; policy {args.policy}; tlog {tlog}")
+        vehicle.wait_heartbeat(args.connect_timeout)
+        hb = vehicle.heartbeat
+        log(f"autopilot {vehicle.target_system}:{vehicle.target_component} type {hb.type} autopilot {hb.autopilot}")
+        result = nav.run()
+        code = 0 if result.outcome == "arrived" else 1
+    except TimeoutError as err:
+        nav.result.outcome = "link_lost"
+        nav.result.notes.append(str(err))
+        log(f"no autopilot: {err}")
+    finally:
+        signal.signal(signal.SIGTERM, old)
+        if tty and not args.quiet:
+            print(file=sys.stderr)
+        summary = nav.result.__dict__
+        vehicle.close()
+        log("mission: " + json.dumps(summary))
+        if args.json_out:
+            Path(args.json_out).write_text(json.dumps(summary, indent=1) + "\n")
+        if args.trace:
+            np.savez(args.trace, trace=np.array(nav.trace), target=nav.target)
+    return code
