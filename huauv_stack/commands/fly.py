@@ -9,8 +9,13 @@ real vehicles look the same to it):
     telemetry -> sim.measurements messages -> EKF (huauv_stack.ekf) -> relative target
     OBSTACLE_DISTANCE -> the 20 ranges;  + the previous action  -> the 26-d observation
     policy.act(obs) -> (forward, vertical, yaw change) -> SET_POSITION_TARGET_LOCAL_NED:
-    heading-aligned body-frame velocity (MAV_FRAME_BODY_NED) and a yaw rate (type_mask 0x05C7),
-    stamped with the vehicle time it answers
+    heading-aligned body-frame velocity (MAV_FRAME_BODY_NED) and the yaw change, stamped with
+    the vehicle time it answers. The yaw change goes as a yaw relative to the current heading
+    (type_mask 0x09C7), which is exactly what the env does (yaw target = yaw + change); with
+    --yaw rate it goes as a yaw rate change / 0.2 s (0x05C7). The controller limits its yaw
+    reference to 1 rad/s, which a 1.25 rad/s rate command exceeds, and a rate reference runs
+    ahead of the measured heading: BBA on env1 air-water took 34.6 s with angle, 46.2 s with rate
+    (33.5 s in-process).
 
 The observation uses nothing but MAVLink telemetry through the EKF. LOCAL_POSITION_NED (the
 autopilot's own estimate; ground truth on the SITL) only paces the steps and is logged beside
@@ -72,8 +77,10 @@ def add_parser(sub) -> None:
     p.add_argument("--task", default=None, choices=("air-water", "water-air"), help="with --scenario")
     p.add_argument("--water-z", type=float, default=None, help="water surface height, m (default 0)")
     p.add_argument("--noise", default="tank", help="sensor noise profile the EKF assumes (sim.noise)")
-    p.add_argument("--yaw", choices=("rate", "angle"), default="rate",
-                   help="send the yaw change as a yaw rate (default) or as an absolute yaw")
+    p.add_argument("--yaw", choices=("angle", "rate"), default="angle",
+                   help="angle (default): the yaw change as a heading target relative to the current "
+                        "heading (type_mask 0x09C7), the env's own semantics; rate: as a yaw rate "
+                        "(0x05C7) held for the step")
     p.add_argument("--max-steps", type=int, default=500)
     p.add_argument("--pad-s", type=float, default=1.0, help="vehicle seconds of telemetry before arming")
     p.add_argument("--link-timeout", type=float, default=3.0, help="wall seconds without telemetry = lost")
@@ -147,7 +154,7 @@ class Navigator:
     rows (vehicle time, EKF xyz, autopilot xyz, action, min range)."""
 
     def __init__(self, vehicle, policy: PolicyAdapter, target, water_z: float = 0.0, noise: str = "tank",
-                 yaw_mode: str = "rate", max_steps: int = 500, pad_s: float = 1.0, link_timeout_s: float = 3.0,
+                 yaw_mode: str = "angle", max_steps: int = 500, pad_s: float = 1.0, link_timeout_s: float = 3.0,
                  log=None, progress=None, disarm_on_exit: bool = True):
         from huauv_stack.ekf.filter import RelativeEkf
         from huauv_stack.ekf.params import EkfParams
@@ -192,7 +199,7 @@ class Navigator:
 
     # -- the mission -----------------------------------------------------------------------
     def run(self) -> MissionResult:
-        v, r = self.v, self.result
+        r = self.result
         wall0 = time.monotonic()
         try:
             self._prepare()
@@ -283,10 +290,8 @@ class Navigator:
             action = np.asarray(self.policy.act(obs, kind, float(pos[2] - self.water_z)), float)
             cmd = ob.scale_action(action)
             fwd, up = cmd.forward_mps, cmd.vertical_mps
-            if self.yaw_mode == "angle":
-                from firmware_bridge.frames import yaw_enu_to_ned
-
-                v.send_velocity((fwd, 0.0, -up), yaw=yaw_enu_to_ned(yaw + cmd.yaw_change_rad), frame=8, stamp_s=t)
+            if self.yaw_mode == "angle":  # in the body frame a yaw is relative to the heading
+                v.send_velocity((fwd, 0.0, -up), yaw=-cmd.yaw_change_rad, frame=8, stamp_s=t)
             else:
                 v.send_velocity((fwd, 0.0, -up), yaw_rate=-cmd.yaw_rate_radps, frame=8, stamp_s=t)
             self.trace.append([t, *pos, *(ap if ap is not None else [math.nan] * 3), *action, min_range])

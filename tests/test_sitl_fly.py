@@ -1,0 +1,165 @@
+"""`huauv fly` against `huauv sitl`: two real processes over loopback UDP.
+
+- a full mission (BBA, env1 air-water) reaches the target, reported beside the in-process
+  evaluation of the same policy (sim/env.py, the same EKF);
+- Ctrl-C leaves the vehicle holding (LOITER, still armed in the air);
+- the navigator runs with mujoco and torch made unimportable (a numpy policy file).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from pymavlink import mavutil
+from test_sitl import ROOT, Sitl
+
+
+def _fly(port: int, *extra: str, env=None, wrapper: str | None = None, timeout=120) -> subprocess.CompletedProcess:
+    args = ["fly", "--mavlink", f"udpout:127.0.0.1:{port}", *extra]
+    if wrapper is None:
+        cmd = [sys.executable, "-m", "huauv_stack.cli", *args]
+    else:
+        cmd = [sys.executable, "-c", wrapper, *args]
+    return subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout, env=env)
+
+
+def test_fly_mission_env1_air_water_reaches_target_and_matches_in_process(tmp_path):
+    sitl = Sitl(speedup="30")
+    try:
+        out = tmp_path / "mission.json"
+        trace = tmp_path / "trace.npz"
+        tlog = tmp_path / "fly.tlog"
+        r = _fly(sitl.port, "--policy", "bba", "--scenario", "env1", "--task", "air-water", "--json", str(out),
+                 "--trace", str(trace), "--tlog", str(tlog))
+        assert r.returncode == 0, r.stderr[-3000:]
+        m = json.loads(out.read_text())
+    finally:
+        sitl.close()
+    assert m["outcome"] == "arrived"
+    assert m["final_distance_ekf_m"] < 0.5
+    assert m["final_distance_autopilot_m"] < 0.6  # the SITL's LOCAL_POSITION_NED is ground truth
+    assert m["max_ekf_error_m"] < 0.25  # the EKF, fed only from MAVLink, stayed near the truth
+    sitl_total = m["t_air_s"] + m["t_water_s"]
+
+    # the whole session is in the tlog: one stamped setpoint per step, the telemetry it used
+    log = mavutil.mavlink_connection(str(tlog))
+    counts: dict[str, int] = {}
+    while (msg := log.recv_match()) is not None:
+        counts[msg.get_type()] = counts.get(msg.get_type(), 0) + 1
+    assert counts["SET_POSITION_TARGET_LOCAL_NED"] == m["steps"]
+    assert counts["OBSTACLE_DISTANCE"] >= m["steps"] and counts["HIGHRES_IMU"] >= 40 * m["vehicle_s"]
+    tr = np.load(trace)["trace"]
+    assert len(tr) == m["steps"] + 1 and np.allclose(np.diff(tr[:, 0]), 0.2, atol=1e-6)  # a step per 0.2 s
+
+    from huauv_stack.evaluation import run_trial
+
+    inproc = run_trial("bba", "env1", "air-water", 0, "ekf")
+    in_total = inproc.t_air_s + inproc.t_water_s
+    print(f"\nBBA env1 air-water  SITL via huauv fly: {m['outcome']}, t_air {m['t_air_s']:.1f} s, "
+          f"t_water {m['t_water_s']:.1f} s, {m['steps']} steps, {m['wall_s']:.1f} s wall\n"
+          f"                    in-process (ekf):   {'arrived' if inproc.success else 'failed'}, "
+          f"t_air {inproc.t_air_s:.1f} s, t_water {inproc.t_water_s:.1f} s, {inproc.steps} steps")
+    assert inproc.success
+    # same policy, same task, same EKF; the in-process trial has wind, the SITL none, and the
+    # observation goes through MAVLink's quantisation: the mission times agree to 15 %
+    assert abs(sitl_total - in_total) <= 0.15 * in_total
+
+
+def test_fly_ctrl_c_leaves_the_vehicle_holding(tmp_path):
+    sitl = Sitl(speedup="4")
+    try:
+        proc = subprocess.Popen([sys.executable, "-m", "huauv_stack.cli", "fly", "--mavlink",
+                                 f"udpout:127.0.0.1:{sitl.port}", "--policy", "bba", "--scenario", "env1", "--task",
+                                 "air-water", "--tlog", str(tmp_path / "f.tlog")],
+                                cwd=ROOT, stderr=subprocess.PIPE, text=True)
+        v = sitl.v
+        v.wait_for(lambda: v.armed and v.custom_mode == 4, 60.0, "the navigator to arm in GUIDED")
+        t_armed = v.vehicle_time_s
+        sitl.wait_vehicle_time(t_armed + 3.0)
+        proc.send_signal(signal.SIGINT)
+        err = proc.communicate(timeout=30)[1]
+        assert proc.returncode == 130, err[-2000:]
+        assert "interrupted" in err and "Traceback" not in err
+        v.wait_for(lambda: v.custom_mode == 5, 10.0, "LOITER after Ctrl-C")
+        assert v.armed  # in the air: the disarm was refused, it holds
+        t = v.vehicle_time_s
+        sitl.wait_vehicle_time(t + 4.0)
+        hold = np.array([p for p in sitl.pos if t + 2.0 <= p[0] <= t + 4.0])
+        assert np.abs(hold[:, 4:7]).max() < 0.05 and np.ptp(hold[:, 1:4], axis=0).max() < 0.05
+    finally:
+        sitl.close()
+
+
+_NO_MUJOCO_NO_TORCH = """
+import sys
+
+class Absent:  # as if neither package were installed
+    def find_spec(self, name, path=None, target=None):
+        if name.split(".")[0] in ("mujoco", "torch"):
+            raise ImportError(f"No module named {name!r} (blocked by the test)")
+        return None
+
+sys.meta_path.insert(0, Absent())
+from huauv_stack.cli import main
+code = main(sys.argv[1:])
+assert "mujoco" not in sys.modules and "torch" not in sys.modules
+sys.exit(code)
+"""
+
+
+def test_fly_runs_without_mujoco_and_torch(tmp_path):
+    from huauv_stack.agents.policy import save_policy
+
+    rng = np.random.default_rng(0)
+    h = 32
+    params = {"body.0.weight": rng.normal(0, 0.2, (h, 26)), "body.0.bias": np.zeros(h),
+              "body.2.weight": rng.normal(0, 0.2, (h, h)), "body.2.bias": np.zeros(h),
+              "mean.weight": rng.normal(0, 0.2, (3, h)), "mean.bias": np.zeros(3)}
+    pol = tmp_path / "random-mlp.npz"
+    save_policy(pol, params, {"algo": "random-mlp", "arch": "mlp", "window": 1, "obs_dim": 26, "act_dim": 3,
+                              "obs_offset": [0.0] * 26, "obs_scale": [0.1] * 26})
+    sitl = Sitl(speedup="10")
+    try:
+        out = tmp_path / "m.json"
+        env = {**os.environ, "PYTHONPATH": ROOT}
+        r = _fly(sitl.port, "--policy", str(pol), "--target", "1.0,-1.0,2.0", "--max-steps", "10", "--json", str(out),
+                 "--tlog", str(tmp_path / "f.tlog"), env=env, wrapper=_NO_MUJOCO_NO_TORCH)
+        assert "ImportError" not in r.stderr and "Traceback" not in r.stderr, r.stderr[-3000:]
+        m = json.loads(out.read_text())
+    finally:
+        sitl.close()
+    assert m["outcome"] in ("timeout", "collision", "arrived")
+    assert m["steps"] >= 1
+
+
+def test_fly_bad_arguments_are_one_line_errors():
+    for extra, what in ((["--target", "1,2"], "--target"), (["--policy", "/no/such/policy.npz", "--target", "0,0,1"],
+                                                             "--policy")):
+        t0 = time.monotonic()
+        r = _fly(9, *extra)
+        assert r.returncode == 2 and what in r.stderr and "Traceback" not in r.stderr, r.stderr
+        assert r.stderr.strip().count("\n") == 0 and time.monotonic() - t0 < 30
+
+
+@pytest.mark.parametrize("yaw", ["rate"])
+def test_fly_yaw_rate_mode_sends_0x05c7(tmp_path, yaw):
+    """The issue's velocity + yaw-rate setpoints (type_mask 0x05C7) on request."""
+    sitl = Sitl(speedup="20")
+    try:
+        tlog = tmp_path / "f.tlog"
+        _fly(sitl.port, "--policy", "bba", "--scenario", "env1", "--task", "air-water", "--max-steps", "20",
+             "--yaw", yaw, "--tlog", str(tlog))
+    finally:
+        sitl.close()
+    log = mavutil.mavlink_connection(str(tlog))
+    masks = set()
+    while (msg := log.recv_match(type="SET_POSITION_TARGET_LOCAL_NED")) is not None:
+        masks.add((msg.type_mask, msg.coordinate_frame))
+    assert masks == {(0x05C7, 8)}
