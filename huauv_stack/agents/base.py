@@ -142,13 +142,16 @@ class OffPolicyAgent:
         return (torch.from_numpy(x) - self._offset_t) * self._scale_t
 
     def update(self, buffer, global_step: int) -> dict[str, float]:
-        """cfg.gradient_steps gradient steps at this env step. The paper's clock for the actor
-        period is the env step; with several gradient steps per env step it is the gradient
-        step index global_step * gradient_steps + j (the same when gradient_steps = 1)."""
+        """Called at every env step once learning has started: every cfg.train_every env steps,
+        cfg.gradient_steps gradient steps (the paper: 1 and 1). The clock of the actor period
+        is the env step t for the paper's setting; in general it is the gradient step index
+        (t // train_every) * gradient_steps + j. Returns the last step's losses ({} if none)."""
+        every, n = self.cfg.train_every, self.cfg.gradient_steps
+        if global_step % every:
+            return {}
         logs: dict[str, float] = {}
-        for j in range(self.cfg.gradient_steps):
-            clock = global_step * self.cfg.gradient_steps + j
-            logs = self.train_step(self.sample(buffer), clock, global_step)
+        for j in range(n):
+            logs = self.train_step(self.sample(buffer), (global_step // every) * n + j, global_step)
             self.n_updates += 1
         return logs
 

@@ -254,6 +254,13 @@ def set_rng_state(rng: np.random.Generator, state: dict[str, Any]) -> None:
 # -- configs ---------------------------------------------------------------------------------
 
 
+def require_at_least(cfg, minimum: int, *names: str) -> None:
+    """ValueError naming the first of cfg's fields `names` below `minimum`."""
+    for n in names:
+        if getattr(cfg, n) < minimum:
+            raise ValueError(f"{n} must be >= {minimum}, got {getattr(cfg, n)}")
+
+
 def config_to_dict(cfg) -> dict[str, Any]:
     return dataclasses.asdict(cfg)
 

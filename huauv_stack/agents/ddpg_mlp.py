@@ -13,7 +13,7 @@ import torch
 import torch.nn.functional as F
 
 from huauv_stack.agents.base import OffPolicyAgent, last
-from huauv_stack.agents.common import OUNoise, hard_update, soft_update
+from huauv_stack.agents.common import OUNoise, hard_update, require_at_least, soft_update
 from huauv_stack.agents.networks import Actor, Critic
 
 
@@ -27,14 +27,17 @@ class Config:
     gamma: float = 0.99  # discount
     tau: float = 0.005  # target soft-update rate
     start_steps: int = 5_000  # global steps of uniform random actions; learning starts after them
-    gradient_steps: int = 1  # gradient steps per env step
+    train_every: int = 1  # env steps between gradient phases (paper: 1; >1 trades learning for speed)
+    gradient_steps: int = 1  # gradient steps per phase (paper: 1)
     ou_theta: float = 0.15  # OU exploration noise: mean reversion per step
     ou_sigma: float = 0.2  # OU exploration noise: scale per step
     ou_dt: float = 1.0  # OU exploration noise: time step (in steps)
 
     def check(self) -> None:
-        if self.batch_size < 1 or self.gradient_steps < 1 or not self.actor_hidden or not self.critic_hidden:
-            raise ValueError("batch_size and gradient_steps must be >= 1, hidden layers non-empty")
+        require_at_least(self, 1, "batch_size", "buffer_size", "train_every", "gradient_steps")
+        require_at_least(self, 0, "start_steps")
+        if not self.actor_hidden or not self.critic_hidden or min(self.actor_hidden + self.critic_hidden) < 1:
+            raise ValueError("actor_hidden and critic_hidden must be non-empty lists of positive sizes")
 
 
 class Agent(OffPolicyAgent):

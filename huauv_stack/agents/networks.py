@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
@@ -37,6 +38,12 @@ class _Encoder(nn.Module):
     def features(self, obs: torch.Tensor) -> torch.Tensor:
         if self.lstm is None:
             return obs
+        if obs.shape[-2] == 1:
+            # one step from a zero state (the single mode, an episode's first step): the same
+            # numbers as nn.LSTM, without the W_hh h0 = 0 product and the f * c0 = 0 term
+            lstm = self.lstm
+            i, _f, g, o = F.linear(obs, lstm.weight_ih_l0, lstm.bias_ih_l0 + lstm.bias_hh_l0).chunk(4, dim=-1)
+            return torch.sigmoid(o) * torch.tanh(torch.sigmoid(i) * torch.tanh(g))
         out, _ = self.lstm(obs)
         return out
 

@@ -14,7 +14,7 @@ import torch
 import torch.nn.functional as F
 
 from huauv_stack.agents.base import OffPolicyAgent, last
-from huauv_stack.agents.common import hard_update, soft_update
+from huauv_stack.agents.common import hard_update, require_at_least, soft_update
 from huauv_stack.agents.networks import Actor, Critic
 
 
@@ -29,14 +29,19 @@ class Config:
     gamma: float = 0.99  # discount
     tau: float = 0.005  # target soft-update rate
     start_steps: int = 5_000  # global steps of uniform random actions; learning starts after them
-    gradient_steps: int = 1  # gradient steps per env step
+    train_every: int = 1  # env steps between gradient phases (paper: 1; >1 trades learning for speed)
+    gradient_steps: int = 1  # gradient steps per phase (paper: 1)
     autotune: bool = True  # learn the entropy weight alpha
     alpha: float = 0.2  # entropy weight: initial value with autotune, fixed without
     target_entropy_per_dim: float = -1.0  # target entropy = this x dim(A) (SAC: -dim(A))
 
     def check(self) -> None:
-        if self.batch_size < 1 or self.gradient_steps < 1 or self.n_critics not in (1, 2):
-            raise ValueError("batch_size and gradient_steps must be >= 1 and n_critics 1 or 2")
+        require_at_least(self, 1, "batch_size", "buffer_size", "train_every", "gradient_steps")
+        require_at_least(self, 0, "start_steps")
+        if not self.actor_hidden or not self.critic_hidden or min(self.actor_hidden + self.critic_hidden) < 1:
+            raise ValueError("actor_hidden and critic_hidden must be non-empty lists of positive sizes")
+        if self.n_critics not in (1, 2):
+            raise ValueError(f"n_critics must be 1 or 2, got {self.n_critics}")
         if self.alpha <= 0:
             raise ValueError(f"alpha must be > 0, got {self.alpha}")
 

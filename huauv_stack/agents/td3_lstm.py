@@ -16,7 +16,7 @@ import numpy as np
 import torch
 
 from huauv_stack.agents.base import MODES, OffPolicyAgent, last
-from huauv_stack.agents.common import OUNoise, hard_update, policy_freq, soft_update
+from huauv_stack.agents.common import OUNoise, hard_update, policy_freq, require_at_least, soft_update
 from huauv_stack.agents.networks import Actor, Critic
 
 
@@ -33,7 +33,8 @@ class Config:
     gamma: float = 0.99  # discount
     tau: float = 0.005  # target soft-update rate
     start_steps: int = 5_000  # global steps of uniform random actions; learning starts after them (paper)
-    gradient_steps: int = 1  # gradient steps per env step (paper: 1)
+    train_every: int = 1  # env steps between gradient phases (paper: 1; >1 trades learning for speed)
+    gradient_steps: int = 1  # gradient steps per phase (paper: 1)
     policy_period: int = 0  # actor update period; 0: the paper's policy_freq(t) schedule
     policy_noise: float = 0.2  # std of the target policy smoothing noise
     noise_clip: float = 0.5  # clip of the target policy smoothing noise
@@ -44,8 +45,8 @@ class Config:
     def check(self) -> None:
         if self.mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {self.mode!r}")
-        if self.window < 1 or self.batch_size < 1 or self.gradient_steps < 1 or self.policy_period < 0:
-            raise ValueError("window, batch_size, gradient_steps must be >= 1 and policy_period >= 0")
+        require_at_least(self, 1, "window", "batch_size", "buffer_size", "train_every", "gradient_steps", "lstm_hidden")
+        require_at_least(self, 0, "policy_period", "start_steps")
         if not 0 <= self.burn_in < self.window:
             raise ValueError(f"burn_in must be in [0, window), got {self.burn_in} with window {self.window}")
 

@@ -221,8 +221,8 @@ def train(
                 obs = next_obs
                 t += 1
                 global_step += 1
-                if global_step > cfg.start_steps and len(buffer) >= 1:
-                    logs = agent.update(buffer, global_step)
+                if global_step > cfg.start_steps:
+                    logs = agent.update(buffer, global_step) or logs
             ep_s = time.perf_counter() - t_ep
             success = float(goals > 0)
             recent_success.append(success)
