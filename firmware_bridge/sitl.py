@@ -40,12 +40,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from controllers.types import VehicleState, VelocitySetpoint
+from controllers.types import VelocitySetpoint
 from firmware_bridge import frames, modes, telemetry
 from firmware_bridge.clock import Clock, SystemClock
 from firmware_bridge.link import Link
 from firmware_bridge.params import HASH_CHECK, ParamStore
 from firmware_bridge.setpoints import GuidedTarget, Limits, decode_local_ned
+from sim.fast import ControllerHook
 from sim.measurements import AttitudeSample, BaroReading, DepthReading, ImuSample, PositionFix, UsblFix
 
 # MAVLink enums used here (common.xml)
@@ -120,6 +121,7 @@ class SitlConfig:
     lockstep_period_s: float = 0.2  # how far past a stamped setpoint the sim may run
     lockstep_grace_s: float = 1.0  # wall seconds to wait for a stamped setpoint
     max_lag_s: float = 0.25  # wall seconds behind schedule before the schedule is rebased
+    max_chunk_ticks: int = 2  # faster than real time: ticks per sim call (the 50 Hz telemetry period)
     params_per_tick: int = 10  # PARAM_VALUE messages per tick while a list is being sent
     max_reads_per_tick: int = 512  # datagrams read per service call (flood bound)
     statustext_per_s: float = 20.0  # wall rate limit of STATUSTEXT
@@ -238,9 +240,6 @@ class SitlAutopilot:
     def t(self) -> float:
         return self.sim.time_s
 
-    def _state(self) -> VehicleState:
-        return self.sim.state()
-
     def _in_water(self) -> bool:
         return self.sim.submerged_fraction >= 0.5
 
@@ -272,21 +271,40 @@ class SitlAutopilot:
         self.sim_start = self.t
         self._deadline = self.wall_start
         while self._running and (until_sim_s is None or self.t < until_sim_s - 1e-9):
-            self._service_until_due()
+            self._service_until_due(self._chunk_ticks())
             if not self._running:
                 break
-            self.step_once()
+            self.step_once(self._chunk_ticks())  # again: what arrived may have changed it
+
+    def _lockstep_active(self, now: float) -> bool:
+        return (self.cfg.lockstep_on and self.armed and self.behaviour == modes.GUIDED
+                and now - self.stamp_wall <= self.cfg.lockstep_grace_s)
 
     def _lockstep_blocked(self, now: float) -> bool:
-        if not (self.cfg.lockstep_on and self.armed and self.behaviour == modes.GUIDED):
-            return False
-        if now - self.stamp_wall > self.cfg.lockstep_grace_s:
+        if not self._lockstep_active(now):
             return False
         return self.t + self.dt > self.stamp_s + self.cfg.lockstep_period_s + 1e-6
 
-    def _service_until_due(self) -> None:
+    def _chunk_ticks(self) -> int:
+        """Ticks to step in one sim call. Real time: 1 (a setpoint acts at the next tick).
+        Faster than real time: up to max_chunk_ticks, never past a stream's due tick or the
+        lockstep boundary, so every message still goes out at its own instant."""
+        if self.cfg.speedup == 1.0 or self.cfg.max_chunk_ticks <= 1:
+            return 1
+        g = self.cfg.max_chunk_ticks
+        for k in self.intervals.values():
+            if k:
+                g = math.gcd(g, k)
+        n = self.stats.ticks
+        c = g - n % g  # back onto the streams' grid
+        if self._lockstep_active(self.clock.monotonic()):
+            left = int(round((self.stamp_s + self.cfg.lockstep_period_s - self.t) / self.dt))
+            c = min(c, max(1, left))
+        return max(1, c)
+
+    def _service_until_due(self, n_ticks: int = 1) -> None:
         k = self.cfg.speedup
-        step_wall = 0.0 if math.isinf(k) else self.dt / k
+        step_wall = 0.0 if math.isinf(k) else n_ticks * self.dt / k
         self._deadline = (self._deadline if self._deadline is not None else self.clock.monotonic()) + step_wall
         waited = False
         t_wait0 = None
@@ -330,28 +348,28 @@ class SitlAutopilot:
                 self.stats.handler_errors += 1
                 self.log(f"handler error on {msg.get_type()}: {type(err).__name__}: {err}")
 
-    def step_once(self) -> None:
-        """One control tick: setpoint -> sim tick -> sensors -> telemetry."""
+    def step_once(self, n_ticks: int = 1) -> None:
+        """n control ticks (1 in real time): setpoint -> sim ticks -> sensors -> telemetry."""
         self._update_setpoint()
         if self.target_new:
             self.target_new = False
-            self._send_position_target()  # the new setpoint is actuated in this tick
-        self.sim.step(self.dt)
-        self.stats.ticks += 1
+            self._send_position_target()  # the new setpoint is actuated from this tick
+        hook = None
+        if self.armed:
+            hook = ControllerHook(self.controller, self.setpoint, self.dt)
+            self.sim.set_controller(hook)
+        self.sim.step(n_ticks * self.dt)
+        if hook is not None and hook.refused_ticks:
+            self.stats.controller_invalid += hook.refused_ticks
+            if not self._controller_warned:
+                self._controller_warned = True
+                self.statustext(MAV_SEVERITY_WARNING, "controller refused its inputs; last command held")
+        self.stats.ticks += n_ticks
         self._collect()
         self._send_params()
         self._send_streams()
 
     # -- control ---------------------------------------------------------------------------
-    def _control_hook(self, state: VehicleState, t: float):
-        cmd, status = self.controller.update(state, self.setpoint, self.dt)
-        if not status.valid:
-            self.stats.controller_invalid += 1
-            if not self._controller_warned:
-                self._controller_warned = True
-                self.statustext(MAV_SEVERITY_WARNING, f"controller: {status.reason}"[:50])
-        return cmd
-
     def _limits(self) -> Limits:
         b = self.params.bridge
         return Limits(b.max_speed_xy_mps, b.max_speed_z_mps, b.max_yaw_rate_radps)
@@ -405,7 +423,6 @@ class SitlAutopilot:
         self.target = None
         self.failsafe = False
         self.setpoint = VelocitySetpoint(np.zeros(3))
-        self.sim.set_controller(self._control_hook)
         if self.behaviour == modes.GUIDED:
             self._engage_lockstep()
         self.statustext(MAV_SEVERITY_INFO, "Arming motors")
@@ -666,7 +683,7 @@ class SitlAutopilot:
         n = self.stats.ticks
         for mid in SEND_ORDER:
             k = self.intervals.get(mid, 0)
-            if k and n % k == 0:
+            if k and n % k == 0:  # the chunking lands on every due tick
                 self._send_stream(mid)
                 self._sent_at[mid] = n
 

@@ -103,6 +103,7 @@ class MissionResult:
     final_distance_autopilot_m: float = math.nan
     max_ekf_error_m: float = 0.0  # |EKF - LOCAL_POSITION_NED| (the estimate's error on the SITL)
     wall_s: float = 0.0
+    fly_wall_s: float = 0.0  # wall time of the stepping loop alone
     vehicle_s: float = 0.0
     policy: str = ""
     target: list = field(default_factory=list)
@@ -258,6 +259,7 @@ class Navigator:
         self._wait_time(v.vehicle_time_s)
         t_start = v.last["LOCAL_POSITION_NED"].time_boot_ms * 1e-3
         t = t_start
+        wall_start = time.monotonic()
         for step in range(self.max_steps + 1):
             self._wait_time(t)
             t = v.last["LOCAL_POSITION_NED"].time_boot_ms * 1e-3  # the instant we answer
@@ -273,6 +275,7 @@ class Navigator:
             r.max_ekf_error_m = max(r.max_ekf_error_m, err if math.isfinite(err) else 0.0)
             r.final_distance_ekf_m, r.final_distance_autopilot_m = float(vals[0]), dist_ap
             r.steps, r.vehicle_s = step, round(t - t_start, 3)
+            r.fly_wall_s = round(time.monotonic() - wall_start, 3)
             min_range = float(np.min(ranges))
             if vals[0] < ob.ARRIVAL_M:
                 r.outcome = "arrived"
