@@ -83,8 +83,11 @@ def test_mavproxy_heartbeat_params_mode_arm(tmp_path):
         n = int(con.expect(r"Received (\d+) parameters").group(1))
         assert n == len(ParamStore()) == 50
 
+        from controllers.gains import ControllerGains
+
         i = con.send("param show CTL_A_POS_P_Z")
-        assert float(con.expect(r"CTL_A_POS_P_Z\s+([-\d.]+)", i).group(1)) == pytest.approx(6.0)
+        kz = ControllerGains().air.position_gain_npm[2]
+        assert float(con.expect(r"CTL_A_POS_P_Z\s+([-\d.]+)", i).group(1)) == pytest.approx(kz, abs=1e-4)
         i = con.send("param show GUID_TIMEOUT")
         assert float(con.expect(r"GUID_TIMEOUT\s+([-\d.]+)", i).group(1)) == pytest.approx(3.0)
 
@@ -112,7 +115,7 @@ def test_mavproxy_heartbeat_params_mode_arm(tmp_path):
             v.wait_heartbeat(10.0)
             v.wait_for(lambda: v.heartbeat.custom_mode == 4 and v.armed, 10.0, "GUIDED and armed")
             assert v.param_get("CTL_A_VEL_P_Z") == pytest.approx(5.2)
-            assert v.param_get("CTL_A_TILT_MAX") == pytest.approx(35.0)
+            assert v.param_get("CTL_A_TILT_MAX") == pytest.approx(ControllerGains().air.max_tilt_deg)
         finally:
             v.close()
 

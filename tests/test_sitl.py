@@ -179,8 +179,11 @@ def test_descend_1m_then_failsafe_then_disarm(sitl):
     # no more setpoints: ArduPilot semantics keep the last velocity for the 3 s timeout
     sitl.wait_vehicle_time(t_last + 8.0)
     descent_4s = z4 - z0
-    # about 1 m: 0.25 m/s x 4 s less the lag of the controller's 0.5 s velocity reference model
-    assert descent_4s == pytest.approx(0.25 * (4.0 - 0.5), abs=0.03)
+    # about 1 m: 0.25 m/s x 4 s less the lag of the controller's velocity reference model (0.5 s)
+    from controllers.gains import ControllerGains
+
+    tau = ControllerGains().air.velocity_tau_s
+    assert descent_4s == pytest.approx(0.25 * (4.0 - tau), abs=0.03)
     vz_coast = [p[6] for p in sitl.pos if t_last + 0.5 <= p[0] <= t_last + 2.9]
     assert np.mean(vz_coast) == pytest.approx(0.25, abs=0.02)
     fs = [(t, txt) for t, sev, txt in v.statustexts if "no setpoint" in txt]
@@ -249,24 +252,32 @@ def test_modes_commands_and_acks(sitl):
 
 
 def test_parameters_with_bounds(sitl):
+    from controllers.gains import ControllerGains
+
+    g = ControllerGains()
     v = sitl.v
     params = v.fetch_params(20.0)
     assert len(params) == v.param_count >= 45
-    assert params["CTL_A_POS_P_Z"] == pytest.approx(6.0)  # the authors' gains
-    assert params["CTL_A_VEL_P_X"] == pytest.approx(4.7)
-    assert params["CTL_A_ATT_P_Y"] == pytest.approx(2.3)
+    # the controller's gains, as controllers.gains defines them (float32 on the wire)
+    assert params["CTL_A_POS_P_Z"] == pytest.approx(g.air.position_gain_npm[2])
+    assert params["CTL_A_VEL_P_X"] == pytest.approx(g.air.velocity_gain_nspm[0])
+    assert params["CTL_W_ATT_P_Y"] == pytest.approx(g.water.attitude_gain_nmprad[1])
+    assert params["CTL_MED_EXIT"] == pytest.approx(g.water_exit_fraction)
     assert params["GUID_TIMEOUT"] == pytest.approx(3.0)
+    x0 = params["CTL_A_POS_P_X"]
     h0 = v.param_get("_HASH_CHECK")
-    assert v.param_set("CTL_A_POS_P_X", 5.0) == pytest.approx(5.0)
-    assert v.param_get("CTL_A_POS_P_X") == pytest.approx(5.0)
+    assert v.param_set("CTL_A_POS_P_X", x0 + 1.0) == pytest.approx(x0 + 1.0)
+    assert v.param_get("CTL_A_POS_P_X") == pytest.approx(x0 + 1.0)
     h1 = v.param_get("_HASH_CHECK")
     assert h1 != h0
-    assert v.param_set("CTL_A_TILT_MAX", 120.0) == pytest.approx(35.0)  # above max 89: refused
-    assert v.param_set("CTL_A_POS_P_X", float("nan")) == pytest.approx(5.0)  # not finite: refused
-    assert v.param_set("CTL_MED_EXIT", 0.9) == pytest.approx(0.4)  # exit must stay below enter
+    tilt = params["CTL_A_TILT_MAX"]
+    assert v.param_set("CTL_A_TILT_MAX", 120.0) == pytest.approx(tilt)  # above max 89: refused
+    assert v.param_set("CTL_A_POS_P_X", float("nan")) == pytest.approx(x0 + 1.0)  # not finite: refused
+    enter = params["CTL_MED_ENTER"]
+    assert v.param_set("CTL_MED_EXIT", enter + 0.05) == pytest.approx(params["CTL_MED_EXIT"])  # exit < enter
     assert v.param_set("GUID_TIMEOUT", 0.01) == pytest.approx(3.0)  # below min 0.1
     assert v.param_get("_HASH_CHECK") == h1  # refusals changed nothing
-    assert v.param_set("CTL_A_POS_P_X", 4.0) == pytest.approx(4.0)
+    assert v.param_set("CTL_A_POS_P_X", x0) == pytest.approx(x0)
     assert v.param_get("_HASH_CHECK") == h0  # back to the defaults, same hash
     assert any("outside" in txt for _, _, txt in v.statustexts)
 
