@@ -24,7 +24,7 @@ Behaviour (docs/mavlink.md has the full table):
   and a HEARTBEAT each wall second of a longer wait), so the companion
   always sees the time it must answer and a fresh observation. A companion stepping every 0.2 s
   of vehicle time thus sees the same flight whatever the load on the machine. Without a stamped
-  setpoint for `lockstep_grace_s` of wall time the sim runs free (and the 3 s failsafe fires in
+  setpoint for `lockstep_grace_s` (3 s) of wall time the sim runs free (and the 3 s failsafe fires in
   vehicle time); unstamped setpoints (time_boot_ms = 0) never hold the sim back, and a client
   that never stamps costs one grace period at each entry into GUIDED.
 - Anything received that is malformed, hostile, not for us or not understood is dropped and
@@ -119,7 +119,7 @@ class SitlConfig:
     speedup: float = 1.0  # vehicle seconds per wall second; math.inf: as fast as possible
     lockstep: bool | None = None  # None: on when speedup != 1
     lockstep_period_s: float = 0.2  # how far past a stamped setpoint the sim may run
-    lockstep_grace_s: float = 1.0  # wall seconds to wait for a stamped setpoint
+    lockstep_grace_s: float = 3.0  # wall seconds to wait for a stamped setpoint, then run free
     max_lag_s: float = 0.25  # wall seconds behind schedule before the schedule is rebased
     max_chunk_ticks: int = 2  # faster than real time: ticks per sim call (the 50 Hz telemetry period)
     params_per_tick: int = 10  # PARAM_VALUE messages per tick while a list is being sent
@@ -146,6 +146,7 @@ class SitlStats:
     controller_invalid: int = 0
     lockstep_waits: int = 0
     lockstep_wait_wall_s: float = 0.0
+    lockstep_timeouts: int = 0  # waits that ended because no stamped setpoint came in the grace time
     statustext_dropped: int = 0
 
 
@@ -335,6 +336,10 @@ class SitlAutopilot:
         now = self.clock.monotonic()
         if t_wait0 is not None:
             self.stats.lockstep_wait_wall_s += now - t_wait0
+            if self.armed and self.behaviour == modes.GUIDED and not self._lockstep_active(now):
+                self.stats.lockstep_timeouts += 1
+                self.statustext(MAV_SEVERITY_WARNING,
+                                f"lockstep: no setpoint for {self.cfg.lockstep_grace_s:g} s, running free")
         if waited or now - self._deadline > self.cfg.max_lag_s:
             self._deadline = now  # rebase: no sprint to catch up after a wait or a stall
 

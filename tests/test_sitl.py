@@ -186,7 +186,7 @@ def test_descend_1m_then_failsafe_then_disarm(sitl):
     assert descent_4s == pytest.approx(0.25 * (4.0 - tau), abs=0.03)
     vz_coast = [p[6] for p in sitl.pos if t_last + 0.5 <= p[0] <= t_last + 2.9]
     assert np.mean(vz_coast) == pytest.approx(0.25, abs=0.02)
-    fs = [(t, txt) for t, sev, txt in v.statustexts if "no setpoint" in txt]
+    fs = [(t, txt) for t, sev, txt in v.statustexts if txt.startswith("GUIDED: no setpoint")]
     assert fs, list(v.statustexts)
     t_fs = fs[0][0]
     assert t_last + 3.0 - 0.05 <= t_fs <= t_last + 3.0 + 0.1  # the 3 s failsafe, within a tick or two

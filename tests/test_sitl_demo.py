@@ -10,8 +10,9 @@ from test_sitl import ROOT
 
 
 def test_demo_flies_both_legs(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "huauv_stack.cli", "demo", "--out", str(tmp_path), "--speedup", "max"],
-                       cwd=ROOT, capture_output=True, text=True, timeout=300)
+    # the machinery with the BBA (the bundled policy's own quality is the evaluation's to show)
+    r = subprocess.run([sys.executable, "-m", "huauv_stack.cli", "demo", "--out", str(tmp_path), "--speedup", "max",
+                        "--policy", "bba"], cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, (r.stdout + r.stderr)[-3000:]
     assert "2/2 legs reached the target" in r.stdout
     for leg in ("leg1_air-water", "leg2_water-air"):

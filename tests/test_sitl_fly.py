@@ -31,7 +31,7 @@ def _fly(port: int, *extra: str, env=None, wrapper: str | None = None, timeout=1
 
 
 def test_fly_mission_env1_air_water_reaches_target_and_matches_in_process(tmp_path):
-    sitl = Sitl(speedup="30")
+    sitl = Sitl("--summary-json", str(tmp_path / "sitl.json"), speedup="30")
     try:
         out = tmp_path / "mission.json"
         trace = tmp_path / "trace.npz"
@@ -42,6 +42,9 @@ def test_fly_mission_env1_air_water_reaches_target_and_matches_in_process(tmp_pa
         m = json.loads(out.read_text())
     finally:
         sitl.close()
+    st = json.loads((tmp_path / "sitl.json").read_text())
+    assert st["lockstep_timeouts"] == 0  # the companion answered every step: lockstep held
+    assert st["setpoints"] == m["steps"] and st["handler_errors"] == 0
     assert m["outcome"] == "arrived"
     assert m["final_distance_ekf_m"] < 0.5
     assert m["final_distance_autopilot_m"] < 0.6  # the SITL's LOCAL_POSITION_NED is ground truth

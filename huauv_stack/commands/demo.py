@@ -41,9 +41,10 @@ def _free_port() -> int:
 
 
 def _default_policy() -> str:
+    from huauv_stack.agents.policy import POLICY_FILE
     from huauv_stack.evaluation import BUNDLED_DIR
 
-    return "bundled:sac-lstm" if (BUNDLED_DIR / "sac-lstm").exists() else "bba"
+    return "bundled:sac-lstm" if (BUNDLED_DIR / "sac-lstm" / POLICY_FILE).exists() else "bba"
 
 
 def _plot(legs: list[dict], scenario: str, out: Path) -> list[Path]:

@@ -37,6 +37,8 @@ def add_parser(sub) -> None:
                         "faster, in lockstep with a companion that stamps its setpoints")
     p.add_argument("--lockstep", choices=("auto", "on", "off"), default="auto",
                    help="auto (default): on when --speedup is not 1")
+    p.add_argument("--lockstep-grace", type=float, default=3.0, metavar="S",
+                   help="wall seconds lockstep waits for a stamped setpoint before running free (default 3)")
     p.add_argument("--sysid", type=int, default=1, help="MAVLink system id (default 1)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--noise", default="tank", help="sensor noise profile (sim.noise)")
@@ -84,7 +86,9 @@ def run(args) -> int:
     except ValueError as err:
         raise UserError(str(err)) from None
     lockstep = {"auto": None, "on": True, "off": False}[args.lockstep]
-    cfg = SitlConfig(sysid=args.sysid, speedup=speedup, lockstep=lockstep)
+    if not args.lockstep_grace > 0:
+        raise UserError("--lockstep-grace must be positive")
+    cfg = SitlConfig(sysid=args.sysid, speedup=speedup, lockstep=lockstep, lockstep_grace_s=args.lockstep_grace)
     try:
         link = Link(args.mavlink, cfg.sysid, cfg.compid)
     except ValueError as err:
