@@ -41,3 +41,22 @@ def test_train_every_spaces_gradient_steps():
     did = [bool(agent.update(buf, t)) for t in range(1, 21)]
     assert did == [t % 4 == 0 for t in range(1, 21)]
     assert agent.n_updates == 5 * 2
+
+
+def test_default_sizes_are_the_papers():
+    """The baselines use the earlier work's sizes (actor 26-512-512-3, critic 512-512); the LSTM
+    agents have two critics, the baselines one (the single-critic methods the paper compares)."""
+    shapes = {}
+    for algo in ("td3-lstm", "sac-lstm", "ddpg-mlp", "sac-mlp"):
+        agent = make_agent(algo, 26, 3, max_steps=1000, seed=0)
+        shapes[algo] = {k: [tuple(p.shape) for p in v.parameters()] for k, v in agent.nets.items()}
+        assert agent.cfg.lr == 1e-3 and agent.cfg.batch_size == 256
+    for algo in ("ddpg-mlp", "sac-mlp"):
+        actor = [s for s in shapes[algo]["actor"] if len(s) == 2]
+        assert actor[:3] == [(512, 26), (512, 512), (3, 512)]
+        assert [s for s in shapes[algo]["q1"] if len(s) == 2] == [(512, 29), (512, 512), (1, 512)]
+        assert "q2" not in shapes[algo]
+    for algo in ("td3-lstm", "sac-lstm"):
+        assert {"q1", "q2", "q1_t", "q2_t"} <= set(shapes[algo])
+        assert shapes[algo]["q1"][0] == (4 * 128, 26)  # LSTM input weights of each critic
+        assert shapes[algo]["actor"][0] == (4 * 128, 26)
