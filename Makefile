@@ -36,6 +36,7 @@ bench: $(STAMP) build-c
 	$(BIN)/huauv bench sim --json
 	$(BIN)/huauv bench controller --json
 	$(BIN)/huauv bench ekf --json
+	$(BIN)/huauv bench sitl --json
 
 clean:
 	rm -rf $(VENV) build *.egg-info
