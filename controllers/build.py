@@ -62,12 +62,18 @@ def build(verbose: bool = True, build_dir: Path | None = None) -> Path | None:
             print("no C compiler found: the controller will use the casadi.Function path",
                   file=sys.stderr)
         return None
-    build_dir.mkdir(parents=True, exist_ok=True)
+    return compile_shared([cc, *CFLAGS, "-o", "{out}", str(source_path()), "-lm"], lib, BASENAME, verbose)
+
+
+def compile_shared(cmd: list[str], lib: Path, basename: str, verbose: bool = True) -> Path:
+    """Run a compiler command ("{out}" marks the output) into a temporary file, move it into
+    place atomically (a concurrent loader sees the old state or the whole library) and remove
+    stale builds of the same basename. Shared by the controller and the sim kernel builds."""
+    lib.parent.mkdir(parents=True, exist_ok=True)
     tmp = lib.with_suffix(lib.suffix + f".tmp{os.getpid()}")
-    cmd = [cc, *CFLAGS, "-o", str(tmp), str(source_path()), "-lm"]
-    subprocess.run(cmd, check=True)
-    os.replace(tmp, lib)  # atomic: a concurrent loader sees the old state or the whole library
-    for old in build_dir.glob(f"lib{BASENAME}-*"):
+    subprocess.run([str(tmp) if a == "{out}" else a for a in cmd], check=True)
+    os.replace(tmp, lib)
+    for old in lib.parent.glob(f"lib{basename}-*"):
         if old != lib and ".tmp" not in old.name:
             old.unlink(missing_ok=True)
     if verbose:

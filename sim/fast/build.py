@@ -18,7 +18,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from controllers.build import find_compiler
+from controllers.build import compile_shared, find_compiler
 
 SOURCE = Path(__file__).parent / "kernel.c"
 BUILD_DIR = Path(os.environ.get("HUAUV_SIMFAST_BUILD_DIR", Path(__file__).parent / "_build"))
@@ -67,20 +67,8 @@ def build(verbose: bool = True) -> Path | None:
             why = "no C compiler found" if cc is None else f"no MuJoCo headers in {inc}"
             print(f"{why}: the simulator will use its numpy path", file=sys.stderr)
         return None
-    BUILD_DIR.mkdir(parents=True, exist_ok=True)
-    tmp = lib.with_suffix(lib.suffix + f".tmp{os.getpid()}")
-    cmd = [
-        cc, *CFLAGS, f"-I{inc}", "-o", str(tmp), str(SOURCE),
-        str(mjlib), f"-Wl,-rpath,{mjlib.parent}", "-lm",
-    ]
-    subprocess.run(cmd, check=True)
-    os.replace(tmp, lib)  # atomic: a concurrent loader sees the old state or the whole library
-    for old in BUILD_DIR.glob(f"lib{BASENAME}-*"):
-        if old != lib and ".tmp" not in old.name:
-            old.unlink(missing_ok=True)
-    if verbose:
-        print(f"built {lib}", file=sys.stderr)
-    return lib
+    cmd = [cc, *CFLAGS, f"-I{inc}", "-o", "{out}", str(SOURCE), str(mjlib), f"-Wl,-rpath,{mjlib.parent}", "-lm"]
+    return compile_shared(cmd, lib, BASENAME, verbose)
 
 
 def main() -> int:
