@@ -210,13 +210,24 @@ def summarize(results: list[TrialResult], policy: str, scenario: str, task: str,
 # --- the paper's Table I ---------------------------------------------------------------------
 
 PAPER_TABLE_I = {
-    # (env, task, row label): (t_air, t_water, successes), from the paper's Table I / II
-    ("env2", "air-water", "sac-lstm"): ("14.89 +- 1.12", "18.48 +- 6.24", 94),
-    ("env2", "air-water", "td3-lstm"): ("61.94 +- 45.29", "8.44 +- 9.09", 73),
-    ("env2", "water-air", "sac-lstm"): ("15.43 +- 13.39", "6.60 +- 1.75", 10),
-    ("env2", "water-air", "td3-lstm"): ("8.54 +- 4.44", "4.27 +- 0.47", 8),
+    # (env, task, policy): (t_air, t_water, successes) from the paper's Table I. Det. = td3-lstm,
+    # Sto. = sac-lstm, Det./Sto. Grando et al. = ddpg-mlp / sac-mlp.
+    ("env1", "air-water", "td3-lstm"): ("76.28 +- 63.20", "12.51 +- 20.71", 94),
+    ("env1", "air-water", "sac-lstm"): ("21.79 +- 4.57", "25.58 +- 5.70", 100),
+    ("env1", "air-water", "sac-mlp"): ("42.46 +- 62.94", "13.13 +- 15.15", 42),
+    ("env1", "air-water", "ddpg-mlp"): ("13.84 +- 2.11", "5.44 +- 1.73", 100),
     ("env1", "air-water", "bba"): ("32.42 +- 1.79", "21.27 +- 0.18", 100),
+    ("env1", "water-air", "td3-lstm"): ("24.66 +- 10.06", "5.0 +- 0.71", 83),
+    ("env1", "water-air", "sac-lstm"): ("79.73 +- 27.91", "5.41 +- 0.34", 100),
+    ("env2", "air-water", "td3-lstm"): ("61.94 +- 45.29", "8.44 +- 9.09", 73),
+    ("env2", "air-water", "sac-lstm"): ("14.89 +- 1.12", "18.48 +- 6.24", 94),
+    ("env2", "air-water", "sac-mlp"): ("-", "-", 0),
+    ("env2", "air-water", "ddpg-mlp"): ("-", "-", 0),
     ("env2", "air-water", "bba"): ("39.69 +- 21.92", "11.32 +- 7.46", 28),
+    ("env2", "water-air", "td3-lstm"): ("8.54 +- 4.44", "4.27 +- 0.47", 8),
+    ("env2", "water-air", "sac-lstm"): ("15.43 +- 13.39", "6.60 +- 1.75", 10),
+    ("env2", "water-air", "sac-mlp"): ("-", "-", 0),
+    ("env2", "water-air", "ddpg-mlp"): ("-", "-", 0),
     ("env2", "water-air", "bba"): ("34.3 +- 22.93", "6.13 +- 17.22", 8),
 }
 TABLE_POLICIES = ("td3-lstm", "sac-lstm", "ddpg-mlp", "sac-mlp", "bba")
