@@ -172,8 +172,8 @@ def export_onnx(params: dict[str, np.ndarray], meta: dict, out: str | Path, sour
     buf = io.BytesIO()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the TorchScript exporter's deprecation and batch-size notes
-        torch.onnx.export(module, example, buf, dynamo=False, opset_version=OPSET, input_names=[INPUT_OBS, INPUT_LENGTH],
-                          output_names=[OUTPUT_ACTION], do_constant_folding=True)
+        torch.onnx.export(module, example, buf, dynamo=False, opset_version=OPSET,
+                          input_names=[INPUT_OBS, INPUT_LENGTH], output_names=[OUTPUT_ACTION], do_constant_folding=True)
     model = onnx.load_from_string(buf.getvalue())
     info = {"format": FORMAT, "algo": meta.get("algo", "?"), "arch": meta.get("arch"), "mode": meta.get("mode"),
             "window": window, "obs_dim": obs_dim, "act_dim": int(meta["act_dim"]),
