@@ -196,12 +196,13 @@ def _run_seeds(args) -> int:
 
 
 def _run_ray(args, jobs) -> list[dict]:
+    """One Ray task per seed (one CPU each), local Ray or the cluster at ADDRESS."""
     try:
         import ray
     except ImportError:
-        raise UserError("--ray: Ray is not installed (pip install 'ray>=2.9')") from None
-    ray.init(address=None if args.ray == "local" else args.ray, include_dashboard=False, log_to_driver=False,
-             ignore_reinit_error=True)
+        raise UserError("--ray needs the `ray` package (pip install 'huauv-stack[ray]')") from None
+    if not ray.is_initialized():
+        ray.init(address=None if args.ray == "local" else args.ray, include_dashboard=False, log_to_driver=False)
     remote = ray.remote(num_cpus=1)(_train_one)
     refs = [remote.remote(spec, o, args.resume, False, not args.no_tensorboard, args.threads, sys.argv)
             for spec, o in jobs]
