@@ -227,3 +227,13 @@ def test_cli_exports_a_run_folder_and_refuses_bad_input_in_one_line(tmp_path, re
     (tmp_path / "junk.onnx").write_bytes(b"not a model")
     with pytest.raises(ValueError, match="not an ONNX model"):
         OnnxPolicy(tmp_path / "junk.onnx")
+
+
+def test_bench_policy_json_fields():
+    r = _huauv("bench", "policy", "--json", "--quick")
+    assert r.returncode == 0, r.stderr
+    b = json.loads(r.stdout)
+    print(f"\nbench policy --quick: {b}")
+    assert b["window"] == 8 and b["threads"] == 1 and b["steps"] >= 300
+    assert 0 < b["onnx_us"] < 5000 and 0 < b["torch_us"] < 20000 and 0 < b["numpy_us"] < 10000
+    assert b["max_abs_diff"] <= TOL
