@@ -17,6 +17,15 @@ real vehicles look the same to it):
     ahead of the measured heading: BBA on env1 air-water took 34.6 s with angle, 46.2 s with rate
     (33.5 s in-process).
 
+The supervisor (huauv_stack/supervisor.py, docs/supervisor.md; on by default, --no-supervisor
+turns it off) sits between the policy and the setpoint: it hands the vehicle to the BBA when the
+policy's output is invalid or late, the EKF's position covariance is too large, a range says a
+collision is imminent or the telemetry is stale, and back with hysteresis; when telemetry stops
+for `link_lost_s` during the flight it streams its failsafe setpoints (unstamped, every 0.2 s of
+wall time): hold, then surface. The navigator gives up after --link-timeout (default 3 s; 30 s
+with the supervisor, whose failsafe flies meanwhile). The current mode is in the progress line,
+every switch and its reasons in the log and in the summary JSON ("supervisor").
+
 The observation uses nothing but MAVLink telemetry through the EKF. LOCAL_POSITION_NED (the
 autopilot's own estimate; ground truth on the SITL) only paces the steps and is logged beside
 the EKF for the report. The mission ends on arrival (EKF distance < 0.5 m), on a range below
@@ -41,6 +50,8 @@ from pathlib import Path
 import numpy as np
 
 from huauv_stack.errors import UserError
+
+FAILSAFE_GIVEUP_S = 30.0  # with the supervisor: wall seconds of silence before the navigator gives up
 
 NEEDED_STREAMS_HZ = {  # message id -> rate the navigator asks for (vehicle time)
     30: 50.0,  # ATTITUDE
@@ -83,7 +94,15 @@ def add_parser(sub) -> None:
                         "(0x05C7) held for the step")
     p.add_argument("--max-steps", type=int, default=500)
     p.add_argument("--pad-s", type=float, default=1.0, help="vehicle seconds of telemetry before arming")
-    p.add_argument("--link-timeout", type=float, default=3.0, help="wall seconds without telemetry = lost")
+    p.add_argument("--link-timeout", type=float, default=None,
+                   help="wall seconds without telemetry before giving up (default 3; with the supervisor in "
+                        f"flight {FAILSAFE_GIVEUP_S:g}, its failsafe holding and surfacing meanwhile)")
+    p.add_argument("--no-supervisor", action="store_true", help="fly the policy without the supervisor")
+    p.add_argument("--supervisor-param", action="append", default=[], metavar="NAME=VALUE",
+                   help="override a supervisor parameter (docs/supervisor.md), repeatable")
+    p.add_argument("--inject-fault", default=None, metavar="KIND@STEP[+N]",
+                   help="failure injection for tests and drills: the learned policy fails from step STEP on "
+                        "(for N steps; for ever without +N); KIND: nan, raise, late, range, shape")
     p.add_argument("--connect-timeout", type=float, default=60.0)
     p.add_argument("--tlog", default=None, help="telemetry log (default fly-<time>.tlog in the cwd)")
     p.add_argument("--json", dest="json_out", default=None, metavar="FILE", help="write the mission summary")
@@ -95,7 +114,7 @@ def add_parser(sub) -> None:
 
 @dataclass
 class MissionResult:
-    outcome: str = "aborted"  # arrived | collision | timeout | link_lost | refused | aborted
+    outcome: str = "aborted"  # arrived | collision | timeout | link_lost | refused | aborted | policy_fault
     steps: int = 0
     t_air_s: float = 0.0
     t_water_s: float = 0.0
@@ -108,6 +127,8 @@ class MissionResult:
     policy: str = ""
     target: list = field(default_factory=list)
     notes: list = field(default_factory=list)
+    failsafe_setpoints: int = 0  # setpoints the supervisor's lost-link failsafe sent
+    supervisor: dict = field(default_factory=lambda: {"enabled": False})
 
 
 class PolicyAdapter:
@@ -156,7 +177,7 @@ class Navigator:
 
     def __init__(self, vehicle, policy: PolicyAdapter, target, water_z: float = 0.0, noise: str = "tank",
                  yaw_mode: str = "angle", max_steps: int = 500, pad_s: float = 1.0, link_timeout_s: float = 3.0,
-                 log=None, progress=None, disarm_on_exit: bool = True):
+                 log=None, progress=None, disarm_on_exit: bool = True, supervisor=None):
         from huauv_stack.ekf.filter import RelativeEkf
         from huauv_stack.ekf.params import EkfParams
         from sim import observation as ob
@@ -174,6 +195,9 @@ class Navigator:
         self.log = log or (lambda s: None)
         self.progress = progress or (lambda s: None)
         self.disarm_on_exit = disarm_on_exit
+        self.supervisor = supervisor  # huauv_stack.supervisor.SupervisedPolicy or None
+        self._flying = False
+        self._sup_wall = time.monotonic()
         self.trace: list[list[float]] = []
         self.result = MissionResult(policy=policy.spec, target=self.target.tolist())
 
@@ -186,17 +210,38 @@ class Navigator:
         return None if m is None else np.array([m.y, m.x, -m.z])
 
     def _wait_time(self, t_s: float) -> None:
-        """Poll until LOCAL_POSITION_NED reaches vehicle time t_s; raise on a stale link."""
+        """Poll until LOCAL_POSITION_NED reaches vehicle time t_s; raise on a stale link. In flight
+        with the supervisor, a silence over its link_lost_s runs the failsafe meanwhile."""
         v = self.v
         last_rx = time.monotonic()
+        failsafe = self._flying and self.supervisor is not None
+        giveup = max(self.link_timeout_s, FAILSAFE_GIVEUP_S) if failsafe else self.link_timeout_s
+        next_tick = -math.inf
         while True:
             m = v.last.get("LOCAL_POSITION_NED")
             if m is not None and m.time_boot_ms * 1e-3 >= t_s - 1e-6:
                 return
             if v.poll(0.05):
                 last_rx = time.monotonic()
-            elif time.monotonic() - last_rx > self.link_timeout_s:
+                continue
+            now = time.monotonic()
+            if failsafe and now - last_rx > self.supervisor.sup.p.link_lost_s and now >= next_tick:
+                next_tick = now + self.ob.STEP_S
+                self._failsafe_tick(now - last_rx)
+            if now - last_rx > giveup:
                 raise TimeoutError("telemetry stopped")
+
+    def _failsafe_tick(self, silent_s: float) -> None:
+        """No telemetry: the supervisor's failsafe setpoint (hold or surface), unstamped."""
+        now = time.monotonic()
+        action = self.supervisor.failsafe(silent_s, now - self._sup_wall)
+        self._sup_wall = now
+        cmd = self.ob.scale_action(action)
+        if self.yaw_mode == "angle":
+            self.v.send_velocity((cmd.forward_mps, 0.0, -cmd.vertical_mps), yaw=0.0, frame=8)
+        else:
+            self.v.send_velocity((cmd.forward_mps, 0.0, -cmd.vertical_mps), yaw_rate=0.0, frame=8)
+        self.result.failsafe_setpoints += 1
 
     # -- the mission -----------------------------------------------------------------------
     def run(self) -> MissionResult:
@@ -209,13 +254,20 @@ class Navigator:
             r.outcome = "link_lost"
             r.notes.append(str(err))
             self.log(f"link lost: {err}")
+        except self.ob.ActionError as err:  # without the supervisor a bad action ends the mission
+            r.outcome = "policy_fault"
+            r.notes.append(str(err))
+            self.log(f"policy fault: {err}: holding")
         except KeyboardInterrupt:
             r.outcome = "aborted"
             r.notes.append("interrupted")
             self.log("interrupted: holding")
             raise
         finally:
+            self._flying = False
             r.wall_s = round(time.monotonic() - wall0, 3)
+            if self.supervisor is not None:
+                r.supervisor = self.supervisor.summary()
             self._safe_exit()
         return r
 
@@ -254,19 +306,25 @@ class Navigator:
 
     def _fly(self) -> None:
         v, r, ob = self.v, self.result, self.ob
-        self.policy.reset()
+        if self.supervisor is not None:
+            from huauv_stack.bba import NavContext
+
+            self.supervisor.reset()
+        else:
+            self.policy.reset()
         prev_action = np.zeros(ob.ACT_DIM)
         self._wait_time(v.vehicle_time_s)
         t_start = v.last["LOCAL_POSITION_NED"].time_boot_ms * 1e-3
         t = t_start
         wall_start = time.monotonic()
+        self._flying = True
         for step in range(self.max_steps + 1):
             self._wait_time(t)
             t = v.last["LOCAL_POSITION_NED"].time_boot_ms * 1e-3  # the instant we answer
             self._feed_ekf()
             self.ekf.predict_to(t)
             pos, yaw = self.ekf.position, self.ekf.yaw
-            ranges, kind, _t_r = v.ranges
+            ranges, kind, t_r = v.ranges
             vals = ob.target_values(pos, yaw, self.target)
             obs = ob.build_observation(ranges, prev_action, vals)
             ap = self._autopilot_pos()
@@ -284,13 +342,21 @@ class Navigator:
             elif step >= self.max_steps:
                 r.outcome = "timeout"
             medium = "air" if (ap[2] if ap is not None else pos[2]) >= self.water_z else "water"
+            mode = f"  {self.supervisor.mode.value:7s}" if self.supervisor is not None else ""
             self.progress(f"step {step:3d}  t {t - t_start:6.1f} s  dist {vals[0]:5.2f} m  "
                           f"ekf ({pos[0]:5.2f}, {pos[1]:5.2f}, {pos[2]:5.2f})  {medium:5s} {kind:5s} "
-                          f"min range {min_range:4.2f} m")
+                          f"min range {min_range:4.2f} m{mode}")
             if r.outcome in ("arrived", "collision", "timeout"):
                 self.trace.append([t, *pos, *(ap if ap is not None else [math.nan] * 3), 0, 0, 0, min_range])
                 return
-            action = np.asarray(self.policy.act(obs, kind, float(pos[2] - self.water_z)), float)
+            if self.supervisor is not None:
+                # staleness: the oldest input of this observation (ranges, IMU), in vehicle time
+                age = max(t - t_r, t - self.ekf.last_imu_t_s, 0.0)
+                action = self.supervisor.act(obs, NavContext(kind, float(pos[2] - self.water_z)),
+                                             self.ekf.position_cov, age, ob.STEP_S)
+                self._sup_wall = time.monotonic()
+            else:
+                action = np.asarray(self.policy.act(obs, kind, float(pos[2] - self.water_z)), float)
             cmd = ob.scale_action(action)
             fwd, up = cmd.forward_mps, cmd.vertical_mps
             if self.yaw_mode == "angle":  # in the body frame a yaw is relative to the heading
@@ -346,6 +412,25 @@ def run(args) -> int:
     except (KeyError, ValueError) as err:
         raise UserError(f"--noise: {err}") from None
     policy = PolicyAdapter(args.policy)
+    if args.inject_fault:
+        from huauv_stack.supervisor import FaultyPolicy
+
+        if policy.wants_context:
+            raise UserError("--inject-fault: give a learned policy (the BBA is the fallback itself)")
+        try:
+            policy.policy = FaultyPolicy.from_spec(policy.policy, args.inject_fault)
+        except ValueError as err:
+            raise UserError(f"--inject-fault: {err}") from None
+    supervised = None
+    if not args.no_supervisor:
+        from huauv_stack.supervisor import SupervisedPolicy, SupervisorParams
+
+        try:
+            params = SupervisorParams().with_overrides(args.supervisor_param)
+        except ValueError as err:
+            raise UserError(f"--supervisor-param: {err}") from None
+        supervised = SupervisedPolicy(None if policy.wants_context else policy.policy, params)
+    link_timeout = 3.0 if args.link_timeout is None else args.link_timeout
     tlog = args.tlog or time.strftime("fly-%Y%m%d-%H%M%S.tlog")
     decoder = DecoderConfig(baro_sigma_m=noise.baro.sigma_m, depth_sigma_m=noise.depth.sigma_m)
 
@@ -370,8 +455,10 @@ def run(args) -> int:
         vehicle = VehicleLink(args.mavlink, tlog_path=tlog, decoder=decoder)
     except ValueError as err:
         raise UserError(str(err)) from None
+    if supervised is not None:
+        supervised.log = log
     nav = Navigator(vehicle, policy, target, water_z, args.noise, args.yaw, args.max_steps, args.pad_s,
-                    args.link_timeout, log, progress, not args.no_disarm)
+                    link_timeout, log, progress, not args.no_disarm, supervised)
 
     def on_term(signum, frame):
         raise KeyboardInterrupt

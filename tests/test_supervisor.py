@@ -1,0 +1,321 @@
+"""The supervisor's pure logic: each check switches policy -> bba on the step it fires, the way
+back needs `recover_s` of clear steps (hysteresis bands included), the lost-link failsafe holds
+and then surfaces by dead reckoning, a repeatedly faulty policy is latched off; parameters carry
+units and bounds; and, for random input sequences, the invariants hold (hypothesis)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from huauv_stack.bba import BBA, NavContext
+from huauv_stack.supervisor import (
+    FAULT_KINDS,
+    HOLD_ACTION,
+    FaultyPolicy,
+    Health,
+    Mode,
+    SupervisedPolicy,
+    Supervisor,
+    SupervisorParams,
+    surface_action,
+)
+
+P = SupervisorParams()
+GOOD = np.array([0.2, -0.1, 0.3], np.float32)
+RECOVER_STEPS = round(P.recover_s / 0.2)  # 10 intervals of 0.2 s after the first clear step
+
+
+def cov(sigma: float) -> np.ndarray:
+    return np.eye(3) * sigma**2 / 3.0  # sqrt(trace) = sigma
+
+
+def h(action=GOOD, sigma=0.1, rng=3.0, age=0.0, alt=1.0, latency=0.001, dt=0.2, error="", asked=True):
+    return Health(dt, action, error, latency, cov(sigma), rng, age, alt, asked)
+
+
+def modes(sup, healths):
+    return [str(sup.step(x).mode) for x in healths]
+
+
+# -- parameters ------------------------------------------------------------------------------
+
+
+def test_params_have_units_bounds_and_are_validated():
+    table = SupervisorParams.describe()
+    assert {r["name"] for r in table} == {f.name for f in dataclasses.fields(SupervisorParams)}
+    for r in table:
+        assert r["unit"] and r["doc"] and r["min"] <= r["default"] <= r["max"], r
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        P.recover_s = 1.0
+    for name, bad in (("policy_deadline_s", 0.5), ("collision_range_m", 0.3), ("recover_s", math.nan),
+                      ("max_policy_faults", 2.5), ("lost_hold_s", -1.0)):
+        with pytest.raises(ValueError, match=name):
+            dataclasses.replace(P, **{name: bad})
+    with pytest.raises(ValueError, match="collision_range_m"):
+        SupervisorParams(collision_range_m=1.2, collision_clear_m=1.0)
+    with pytest.raises(ValueError, match="link_stale_s"):
+        SupervisorParams(link_stale_s=2.0, link_lost_s=1.5)
+    q = P.with_overrides(["recover_s=4", "max_policy_faults=5"])
+    assert q.recover_s == 4.0 and q.max_policy_faults == 5 and P.recover_s == 2.0
+    for bad in (["nope=1"], ["recover_s"], ["recover_s=fast"], ["max_policy_faults=1.5"]):
+        with pytest.raises(ValueError, match="supervisor parameter"):
+            P.with_overrides(bad)
+
+
+# -- each check ------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("action,error,what", [
+    (np.array([np.nan, 0, 0]), "", "not finite"),
+    (np.array([0.0, np.inf, 0]), "", "not finite"),
+    (np.zeros(4), "", "shape (4,)"),
+    (np.array([0.0, 1.5, 0.0]), "", "outside [-1, 1]"),
+    (None, "RuntimeError: boom", "RuntimeError: boom"),
+    ("abc", "", "not numbers"),
+])
+def test_invalid_output_switches_to_bba_on_that_step(action, error, what):
+    sup = Supervisor()
+    assert modes(sup, [h(), h(), h()]) == ["policy"] * 3
+    d = sup.step(h(action=action, error=error))
+    assert d.mode == Mode.BBA and d.action is None
+    assert d.faults[0].startswith("policy_invalid") and what in d.faults[0]
+    assert sup.switches[-1].step == 3 and sup.switches[-1].t_s == pytest.approx(0.6)
+    assert sup.policy_faults == 1
+
+
+def test_valid_output_is_clipped_and_passed_through():
+    sup = Supervisor()
+    d = sup.step(h(action=np.array([1.0 + 5e-7, -1.0, 0.5])))
+    assert d.mode == Mode.POLICY and np.array_equal(d.action, np.array([1.0, -1.0, 0.5], np.float32))
+
+
+def test_late_output_then_recovery_after_recover_s():
+    sup = Supervisor()
+    seq = [h()] * 5 + [h(latency=0.15)] + [h()] * (RECOVER_STEPS + 1)
+    got = modes(sup, seq)
+    assert got[:5] == ["policy"] * 5
+    assert got[5 : 5 + RECOVER_STEPS + 1] == ["bba"] * (RECOVER_STEPS + 1)  # first clear step + 10 more
+    assert got[-1] == "policy"
+    s = sup.switches
+    assert [(x.step, x.from_mode, x.to_mode) for x in s] == [(5, "policy", "bba"), (16, "bba", "policy")]
+    assert s[0].reasons[0] == "policy_late: 150 ms > 100 ms"
+    assert s[1].t_s - s[0].t_s == pytest.approx(P.recover_s + 0.2)
+
+
+def test_uncertainty_with_hysteresis():
+    sup = Supervisor()
+    seq = [h(sigma=0.3), h(sigma=1.2)] + [h(sigma=0.7)] * 20 + [h(sigma=0.4)] * (RECOVER_STEPS + 1)
+    got = modes(sup, seq)
+    assert got[0] == "policy" and got[1] == "bba"
+    assert got[2:22] == ["bba"] * 20  # 0.7 m: no fault, but not clear (clear below 0.5 m)
+    assert got[22:-1] == ["bba"] * RECOVER_STEPS and got[-1] == "policy"
+    assert sup.switches[0].reasons[0] == "uncertainty: position sigma 1.20 m > 1 m"
+    assert sup.fault_steps == {"uncertainty": 1}
+    sup.reset()
+    d = sup.step(Health(0.2, GOOD, position_cov=np.full((3, 3), np.nan)))
+    assert d.mode == Mode.BBA and d.faults == ("uncertainty: position covariance not finite",)
+
+
+def test_collision_imminent_with_hysteresis():
+    sup = Supervisor()
+    seq = [h(rng=2.0), h(rng=0.65)] + [h(rng=0.9)] * 20 + [h(rng=1.2)] * (RECOVER_STEPS + 1)
+    got = modes(sup, seq)
+    assert got[:2] == ["policy", "bba"] and got[2:-1] == ["bba"] * (20 + RECOVER_STEPS) and got[-1] == "policy"
+    assert sup.switches[0].reasons[0] == "collision_imminent: closest range 0.65 m < 0.7 m"
+    assert sup.step(h(rng=0.75)).mode == Mode.POLICY  # inside the band: no fault, no switch
+
+
+def test_stale_link_goes_to_bba():
+    sup = Supervisor()
+    d = sup.step(h(age=0.8))
+    assert d.mode == Mode.BBA and d.faults == ("link_stale: telemetry 0.80 s old > 0.6 s",)
+
+
+def test_lost_link_holds_then_surfaces_by_dead_reckoning_then_recovers():
+    sup = Supervisor()
+    # flying down at 0.25 m/s at -1.0 m when the telemetry stops
+    sup.step(h(alt=-1.0))
+    sup.commanded(np.array([0.0, -1.0, 0.0]))  # what went out: vertical -0.25 m/s
+    age, out = 1.6, []
+    d = sup.step(Health(age, link_age_s=age, policy_asked=False))  # the first failsafe tick, 1.6 s later
+    out.append(d)
+    assert d.mode == Mode.HOLD and np.array_equal(d.action, HOLD_ACTION)
+    assert np.array_equal(HOLD_ACTION, [-1.0, 0.0, 0.0])  # forward 0, vertical 0, yaw change 0
+    assert "last height -1.40 m" in sup.switches[-1].reasons[1]  # -1.0 - 0.25 * 1.6
+    for _ in range(60):
+        age += 0.2
+        out.append(sup.step(Health(0.2, link_age_s=age, policy_asked=False)))
+    m = [str(d.mode) for d in out]
+    n_hold = round(P.lost_hold_s / 0.2)
+    assert m[: n_hold] == ["hold"] * n_hold and m[n_hold] == "surface"
+    climb = round((P.surface_altitude_m + 1.4) / (P.surface_climb_mps * 0.2))  # 38 ticks of 0.05 m
+    assert m[n_hold : n_hold + climb] == ["surface"] * climb and m[n_hold + climb] == "hold"
+    assert np.array_equal(out[n_hold].action, surface_action(0.25)) and out[n_hold].action[1] == 1.0
+    assert set(m[n_hold + climb :]) == {"hold"}
+    assert [s.to_mode for s in sup.switches] == ["hold", "surface", "hold"]
+    assert "surfaced" in sup.switches[-1].reasons[0]
+    # the link comes back: the BBA first, the policy after recover_s clear
+    got = modes(sup, [h()] * (RECOVER_STEPS + 1))  # the restored step is the first clear one
+    assert got[:-1] == ["bba"] * RECOVER_STEPS and got[-1] == "policy"
+    assert sup.switches[3].reasons[0].startswith("link restored after")
+
+
+def test_lost_link_in_air_only_holds():
+    sup = Supervisor()
+    sup.step(h(alt=2.0))
+    got = [str(sup.step(Health(0.2, link_age_s=1.6 + 0.2 * k, policy_asked=False)).mode) for k in range(50)]
+    assert set(got) == {"hold"}
+
+
+def test_policy_latched_off_after_max_faults():
+    sup = Supervisor()
+    for k in range(P.max_policy_faults):
+        assert sup.step(h(action=np.full(3, np.nan))).mode == Mode.BBA
+        modes(sup, [h()] * (RECOVER_STEPS + 1))
+        assert (sup.mode == Mode.POLICY) == (k < P.max_policy_faults - 1)
+    assert sup.latched and sup.policy_faults == 3
+    assert set(modes(sup, [h()] * 50)) == {"bba"}
+    assert "latched off after 3 faults" in sup.notes[0] and sup.summary()["policy_latched"] is True
+
+
+def test_without_a_policy_the_bba_flies_and_the_failsafe_still_applies():
+    sup = Supervisor(have_policy=False)
+    assert set(modes(sup, [h(action=None)] * 30)) == {"bba"} and not sup.switches
+    assert sup.step(Health(1.6, link_age_s=1.6, altitude_m=1.0, policy_asked=False)).mode == Mode.HOLD
+
+
+# -- invariants over random sequences --------------------------------------------------------
+
+_action = st.one_of(
+    st.none(),
+    st.lists(st.floats(-1.0, 1.0), min_size=3, max_size=3).map(np.array),
+    st.lists(st.floats(allow_nan=True, allow_infinity=True), min_size=3, max_size=3).map(np.array),
+    st.lists(st.floats(-1.0, 1.0), min_size=2, max_size=4).map(np.array),
+)
+_health = st.builds(
+    Health,
+    dt_s=st.sampled_from([0.05, 0.2, 0.2, 0.2, 1.0]),
+    action=_action,
+    latency_s=st.sampled_from([0.0, 0.001, 0.05, 0.15]),
+    position_cov=st.sampled_from([None, cov(0.1), cov(0.7), cov(1.5), np.full((3, 3), np.nan)]),
+    min_range_m=st.sampled_from([0.4, 0.6, 0.8, 1.5, 10.0]),
+    link_age_s=st.sampled_from([0.0, 0.0, 0.0, 0.3, 0.8, 2.0, 5.0]),
+    altitude_m=st.sampled_from([-1.0, -0.2, 0.3, 2.0, math.nan]),
+    policy_asked=st.booleans(),
+)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(_health, min_size=1, max_size=120))
+def test_invariants_on_random_sequences(seq):
+    sup = Supervisor()
+    ds = []
+    for x in seq:
+        d = sup.step(x)
+        ds.append(d)
+        lost = x.link_age_s > P.link_lost_s
+        if d.mode == Mode.BBA or not (x.policy_asked or lost):
+            assert d.action is None
+        else:
+            assert d.action.shape == (3,) and np.all(np.isfinite(d.action)) and np.all(np.abs(d.action) <= 1.0)
+        assert (d.mode in (Mode.HOLD, Mode.SURFACE)) == lost
+        if d.mode == Mode.POLICY and d.action is not None:  # only a valid, timely answer in a clean step
+            assert x.policy_asked and not d.faults and x.latency_s <= P.policy_deadline_s
+            assert np.array_equal(d.action, np.clip(np.asarray(x.action, float), -1, 1).astype(np.float32))
+        if d.mode == Mode.SURFACE:
+            assert sup._alt_est < P.surface_altitude_m + P.surface_climb_mps * x.dt_s
+    # every return to the policy follows recover_s of clean, clear steps
+    t, times = 0.0, []
+    for i, x in enumerate(seq):
+        t += x.dt_s if i else 0.0
+        times.append(t)
+    for s in sup.switches:
+        if s.to_mode != "policy":
+            continue
+        i = next(k for k in range(len(seq)) if times[k] == pytest.approx(s.t_s) and ds[k].mode == Mode.POLICY)
+        j = i
+        while j >= 0 and times[i] - times[j] <= P.recover_s - 1e-9:
+            x = seq[j]
+            assert x.policy_asked and not ds[j].faults and x.min_range_m >= P.collision_clear_m
+            j -= 1
+        assert j >= 0  # the clear run started after a step that was not clear
+    assert len(sup.switches) <= len(seq)
+
+
+# -- the glue and the failure injector -------------------------------------------------------
+
+
+class Counting:
+    """A policy that counts its calls and answers a fixed action (or raises)."""
+
+    def __init__(self, action=GOOD, exc=None):
+        self.action, self.exc, self.calls, self.resets = action, exc, 0, 0
+
+    def reset(self):
+        self.resets += 1
+
+    def act(self, obs):
+        self.calls += 1
+        if self.exc:
+            raise self.exc
+        return self.action
+
+
+def _obs(min_range=5.0):
+    o = np.zeros(26, np.float32)
+    o[:20] = 5.0
+    o[0] = min_range
+    o[23:26] = (4.0, 0.5, -0.2)
+    return o
+
+
+def test_glue_runs_the_policy_every_step_and_flies_the_bba_on_a_fault():
+    logs = []
+    pol = Counting(exc=ValueError("observation contains NaN or inf"))
+    sp = SupervisedPolicy(pol, log=logs.append)
+    sp.reset()
+    ctx = NavContext("lidar", 1.0)
+    ref = BBA()
+    for _ in range(5):
+        a = sp.act(_obs(), ctx)
+        assert np.array_equal(a, ref.act(_obs(), ctx))  # the BBA's action, exactly
+    assert pol.calls == 5 and pol.resets == 1 and sp.mode == Mode.BBA
+    assert logs == ["supervisor: t    0.0 s step 0: policy -> bba: policy_invalid: ValueError: observation "
+                    "contains NaN or inf"]
+    good = SupervisedPolicy(Counting())
+    assert np.array_equal(good.act(_obs(), ctx), GOOD)
+    assert good.act(_obs(min_range=0.6), ctx) is not None and good.mode == Mode.BBA
+    fs = good.failsafe(2.0, 1.8)
+    assert good.mode == Mode.HOLD and np.array_equal(fs, HOLD_ACTION)
+    summ = good.summary()
+    assert summ["steps_in_mode"] == {"policy": 1, "bba": 1, "hold": 1}
+    assert [s["to"] for s in summ["switches"]] == ["bba", "hold"] and summ["params"]["recover_s"] == 2.0
+
+
+def test_faulty_policy_fails_in_its_window():
+    inner = Counting()
+    for kind in FAULT_KINDS:
+        f = FaultyPolicy.from_spec(inner, f"{kind}@3+2")
+        if kind == "late":
+            f.late_s = 0.01
+        f.reset()
+        outs = []
+        for _ in range(7):
+            try:
+                outs.append(f.act(_obs()))
+            except RuntimeError:
+                outs.append("raised")
+        ok = [isinstance(o, np.ndarray) and o.shape == (3,) and np.array_equal(o, GOOD) for o in outs]
+        assert ok == ([True] * 7 if kind == "late" else [True, True, True, False, False, True, True]), kind
+    f = FaultyPolicy.from_spec(inner, "nan@2")
+    f.reset()
+    assert [bool(np.isnan(f.act(_obs())).any()) for _ in range(6)] == [False, False, True, True, True, True]
+    for bad in ("boom@3", "nan", "nan@x"):
+        with pytest.raises(ValueError, match="fault"):
+            FaultyPolicy.from_spec(inner, bad)
