@@ -1,0 +1,186 @@
+"""The supervisor in closed loop on the real env (sim.env.NavEnv: MuJoCo physics, the EKF, wind
+and sensor noise): a learned policy made to fail mid-mission (failure injection: it starts
+answering NaN, raising, out of range or the wrong shape) is replaced by the BBA on that very step
+and the mission still ends at the target; a policy flying into a column is taken over before
+the collision; a late policy hands over and comes back; a telemetry outage underwater holds,
+then surfaces, then the mission goes on.
+
+The learned policy is a numpy Policy file (the format training writes) whose weights are set by
+hand to a go-to-goal law, so that what it does before the fault is known: turn to the target
+bearing, go forward when aligned, climb or descend with the elevation angle. It has no obstacle
+avoidance: on env1's tasks its straight line meets the column at (2, -2).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from huauv_stack.agents.policy import load_policy, save_policy
+from huauv_stack.bba import BBA, NavContext
+from huauv_stack.supervisor import FaultyPolicy, Mode, SupervisedPolicy, SupervisorParams
+from sim import observation as ob
+from sim.env import NavEnv
+
+P = SupervisorParams()
+
+
+@pytest.fixture(scope="module")
+def goal_policy(tmp_path_factory):
+    """Hidden ReLU units: |heading error| (two), elevation (two), a bias unit; outputs
+    forward tanh(2 - 4 |h|), vertical tanh(3 e), yaw change tanh(3 h)."""
+    w, b = np.zeros((5, 26)), np.zeros(5)
+    w[0, 24], w[1, 24], w[2, 25], w[3, 25], b[4] = 1.0, -1.0, 1.0, -1.0, 1.0
+    m = np.zeros((3, 5))
+    m[0, 4], m[0, 0], m[0, 1] = 2.0, -4.0, -4.0
+    m[1, 2], m[1, 3] = 3.0, -3.0
+    m[2, 0], m[2, 1] = 3.0, -3.0
+    path = tmp_path_factory.mktemp("policy") / "go-to-goal.npz"
+    save_policy(path, {"body.0.weight": w, "body.0.bias": b, "mean.weight": m, "mean.bias": np.zeros(3)},
+                {"algo": "go-to-goal", "arch": "mlp", "window": 1, "obs_dim": 26, "act_dim": 3,
+                 "obs_offset": [0.0] * 26, "obs_scale": [1.0] * 26})
+    return path
+
+
+_ENVS: dict = {}
+
+
+def env_for(task):
+    if task not in _ENVS:
+        _ENVS[task] = NavEnv(scenario="env1", task=task, mode="eval", localization="ekf", wind=True,
+                             sensor_noise=True)
+    return _ENVS[task]
+
+
+def mission(task, agent, seed=0, outage=None):
+    """Fly one env1 mission. agent: a SupervisedPolicy, a bare policy (act(obs)) or a BBA.
+    outage (first step, steps): the telemetry stops; meanwhile the autopilot flies the last
+    setpoint until the supervisor's failsafe answers (after link_lost_s of silence)."""
+    env = env_for(task)
+    obs, info = env.reset(seed=seed)
+    agent.reset()
+    pos, modes, dist, last, last_call = [info["position_m"]], [], [], None, 0
+    while True:
+        k = env.steps
+        dist.append(float(np.linalg.norm(info["target_m"] - info["position_m"])))
+        ctx = NavContext(info["range_sensor"], float(info["position_m"][2] - env.scenario.tank.water_z))
+        if outage and outage[0] <= k < outage[0] + outage[1]:
+            age = (k - outage[0] + 1) * ob.STEP_S
+            if age > P.link_lost_s:
+                a, last_call = agent.failsafe(age, (k - last_call) * ob.STEP_S), k
+            else:
+                a = last
+        elif isinstance(agent, SupervisedPolicy):
+            # the estimate's covariance, as the navigator has it from its EKF
+            a = agent.act(obs, ctx, env._estimate.position_cov, 0.0, (k - last_call) * ob.STEP_S)
+            last_call = k
+        elif isinstance(agent, BBA):
+            a = agent.act(obs, ctx)
+        else:
+            a = agent.act(obs)
+        last = a
+        modes.append(str(agent.mode) if isinstance(agent, SupervisedPolicy) else "-")
+        obs, _r, term, trunc, info = env.step(a)
+        pos.append(info["position_m"])
+        if term or trunc:
+            break
+    dist.append(float(np.linalg.norm(info["target_m"] - info["position_m"])))
+    return {"info": info, "steps": env.steps, "t_s": info["t_air_s"] + info["t_water_s"], "modes": modes,
+            "pos": np.array(pos), "dist": np.array(dist)}
+
+
+@pytest.fixture(scope="module")
+def bba_time():
+    return {task: mission(task, BBA())["t_s"] for task in ("air-water", "water-air")}
+
+
+@pytest.mark.parametrize("task,kind,at", [("air-water", "nan", 30), ("air-water", "raise", 30),
+                                          ("air-water", "range", 30), ("air-water", "shape", 30),
+                                          ("water-air", "nan", 40)])
+def test_policy_fails_mid_mission_the_bba_takes_over_and_arrives(goal_policy, bba_time, task, kind, at):
+    faulty = FaultyPolicy(load_policy(goal_policy), kind, after=at)
+    sp = SupervisedPolicy(faulty)
+    r = mission(task, sp)
+    s = sp.switches
+    print(f"\n{task} {kind}@{at}: {'arrived' if r['info']['arrived'] else 'FAILED'} in {r['t_s']:.1f} s "
+          f"({r['steps']} steps; BBA alone {bba_time[task]:.1f} s); distance {r['dist'][0]:.2f} m at the start, "
+          f"{r['dist'][at]:.2f} m at the fault; switches: {[str(x) for x in s]}")
+    # the policy flew every step before the fault, and made headway
+    assert r["modes"][:at] == ["policy"] * at
+    assert r["dist"][at] < r["dist"][0] - 0.7
+    # on the faulty step itself the BBA flew, and the policy never came back
+    assert len(s) == 1 and (s[0].step, s[0].from_mode, s[0].to_mode) == (at, "policy", "bba")
+    assert s[0].reasons[0].startswith("policy_invalid")
+    assert set(r["modes"][at:]) == {"bba"}
+    assert "uncertainty" not in sp.summary()["fault_steps"]  # the EKF stayed confident all along
+    # the mission still ends at the target (judged on ground truth), without a collision
+    assert r["info"]["arrived"] and not r["info"]["collided"] and r["dist"][-1] < ob.ARRIVAL_M
+    assert r["t_s"] <= 1.25 * bba_time[task]
+
+    # without the supervisor the same fault ends the mission on that step
+    raw = FaultyPolicy(load_policy(goal_policy), kind, after=at)
+    with pytest.raises((ob.ActionError, RuntimeError)):
+        mission(task, raw)
+    assert raw.calls == at + 1
+
+
+def test_collision_guard_takes_over_before_the_column(goal_policy):
+    raw = mission("air-water", load_policy(goal_policy))
+    assert raw["info"]["collided"] and raw["steps"] < 60  # alone, the policy flies into the column
+    sp = SupervisedPolicy(load_policy(goal_policy))
+    r = mission("air-water", sp)
+    s = sp.switches
+    print(f"\ncollision guard: alone collided at step {raw['steps']}; supervised {r['info']['arrived']} in "
+          f"{r['t_s']:.1f} s; switches: {[str(x) for x in s]}")
+    assert s[0].to_mode == "bba" and s[0].reasons[0].startswith("collision_imminent")
+    assert s[0].step < raw["steps"]
+    assert r["info"]["arrived"] and not r["info"]["collided"]
+
+
+def test_late_policy_hands_over_and_comes_back(goal_policy):
+    faulty = FaultyPolicy(load_policy(goal_policy), "late", after=20, duration=3, late_s=0.15)
+    sp = SupervisedPolicy(faulty)
+    r = mission("air-water", sp)
+    s = sp.switches
+    print(f"\nlate policy: switches {[str(x) for x in s]}")
+    assert (s[0].step, s[0].to_mode) == (20, "bba") and s[0].reasons[0].startswith("policy_late")
+    back = 23 + round(P.recover_s / ob.STEP_S)  # first clear step + recover_s
+    assert (s[1].step, s[1].to_mode) == (back, "policy")
+    assert r["modes"][20:back] == ["bba"] * (back - 20) and r["modes"][back] == "policy"
+    assert r["info"]["arrived"] and not r["info"]["collided"]
+
+
+def test_telemetry_outage_underwater_holds_then_surfaces_then_goes_on(goal_policy):
+    """env1 water-air starts at 1 m depth; the telemetry stops at step 10 for 12 s."""
+    first, n = 10, 60
+    sp = SupervisedPolicy(load_policy(goal_policy))
+    r = mission("water-air", sp, outage=(first, n))
+    m, z = r["modes"], r["pos"][:, 2]
+    s = sp.switches
+    print(f"\noutage: switches {[str(x) for x in s]}\n z at the loss {z[first]:.2f} m, at the first "
+          f"failsafe tick {z[first + 7]:.2f} m, at the end of the outage {z[first + n]:.2f} m")
+    lost = first + next(j for j in range(n) if (j + 1) * ob.STEP_S > P.link_lost_s)  # silent 1.6 s > 1.5 s
+    hold_end = lost + round(P.lost_hold_s / ob.STEP_S)
+    assert m[first:lost] == ["policy"] * (lost - first)  # the autopilot flies the last setpoint
+    assert m[lost:hold_end] == ["hold"] * (hold_end - lost)
+    assert [x.to_mode for x in s[:3]] == ["hold", "surface", "hold"]
+    # holding: the vehicle has stopped within 1 s (under 2 cm per 0.2 s over the last second)
+    assert np.abs(np.diff(r["pos"][hold_end - 5 : hold_end + 1], axis=0)).max() < 0.02
+    surf = [i for i, x in enumerate(m) if x == "surface"]
+    assert surf[0] == hold_end and z[surf[0]] < 0.0
+    assert np.all(np.diff(z[surf[0] + 5 : surf[-1] + 1]) > 0.0)  # climbing all the way
+    surfaced = surf[-1] + 1
+    assert P.surface_altitude_m - 0.25 <= z[surfaced] <= P.surface_altitude_m + 0.25  # dead reckoning held up
+    assert set(m[surfaced : first + n]) == {"hold"}
+    assert np.ptp(z[surfaced + 5 : first + n]) < 0.3 and z[first + n] > 0.0  # held out of the water
+    # the link comes back: the BBA first, then the policy; the mission reaches the target
+    assert s[3].to_mode == "bba" and s[3].reasons[0].startswith("link restored")
+    assert m[first + n] == "bba" and "policy" in m[first + n :]
+    assert r["info"]["arrived"] and not r["info"]["collided"]
+
+
+def test_bba_alone_under_the_supervisor_is_the_bba(bba_time):
+    sp = SupervisedPolicy(None)
+    r = mission("air-water", sp)
+    assert set(r["modes"]) == {str(Mode.BBA)} and not sp.switches
+    assert r["info"]["arrived"] and r["t_s"] == pytest.approx(bba_time["air-water"])
