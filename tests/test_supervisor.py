@@ -319,3 +319,12 @@ def test_faulty_policy_fails_in_its_window():
     for bad in ("boom@3", "nan", "nan@x"):
         with pytest.raises(ValueError, match="fault"):
             FaultyPolicy.from_spec(inner, bad)
+
+
+def test_docs_list_every_parameter_as_the_code_has_it():
+    from pathlib import Path
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "supervisor.md").read_text()
+    for r in SupervisorParams.describe():
+        row = f"| `{r['name']}` | {r['default']} | {r['unit']} | {r['min']} | {r['max']} | {r['doc']} |"
+        assert row in doc, row
