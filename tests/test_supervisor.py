@@ -328,3 +328,17 @@ def test_docs_list_every_parameter_as_the_code_has_it():
     for r in SupervisorParams.describe():
         row = f"| `{r['name']}` | {r['default']} | {r['unit']} | {r['min']} | {r['max']} | {r['doc']} |"
         assert row in doc, row
+
+
+def test_supervisor_imports_without_torch_mujoco_or_gymnasium():
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = ("import sys\nclass B:\n    def find_spec(self, name, path=None, target=None):\n"
+            "        if name.split('.')[0] in ('torch', 'mujoco', 'gymnasium'):\n"
+            "            raise ImportError('blocked: ' + name)\nsys.meta_path.insert(0, B())\n"
+            "import huauv_stack.supervisor, huauv_stack.onnx_policy, huauv_stack.bba\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
+                       cwd=Path(__file__).resolve().parents[1])
+    assert r.returncode == 0, r.stderr
