@@ -60,8 +60,8 @@ class SupervisorParams:
         1.0, "m", 0.05, 10.0, "sqrt(trace(P_pos)) above this: the estimate is too uncertain for the policy")
     position_sigma_clear_m: float = _param(0.5, "m", 0.01, 10.0, "sqrt(trace(P_pos)) below this counts as clear")
     collision_range_m: float = _param(
-        0.7, "m", 0.5, 5.0, "closest range below this: collision imminent (the task's collision is 0.5 m)")
-    collision_clear_m: float = _param(1.0, "m", 0.5, 10.0, "closest range above this counts as clear")
+        0.8, "m", 0.5, 5.0, "closest range below this: collision imminent (the task's collision is 0.5 m)")
+    collision_clear_m: float = _param(1.1, "m", 0.5, 10.0, "closest range above this counts as clear")
     link_stale_s: float = _param(0.6, "s", 0.05, 10.0, "telemetry older than this: stale, the BBA flies")
     link_lost_s: float = _param(1.5, "s", 0.1, 60.0, "no telemetry for this long: lost link failsafe")
     lost_hold_s: float = _param(2.0, "s", 0.0, 120.0, "on a lost link, hold this long before surfacing")
@@ -294,7 +294,7 @@ class Supervisor:
             faults.append(f"uncertainty: position sigma {sigma:.2f} m > {p.max_position_sigma_m:g} m"
                           if math.isfinite(sigma) else "uncertainty: position covariance not finite")
         if h.min_range_m < p.collision_range_m:
-            faults.append(f"collision_imminent: closest range {h.min_range_m:.2f} m < {p.collision_range_m:g} m")
+            faults.append(f"collision_imminent: closest range {h.min_range_m:.3f} m < {p.collision_range_m:g} m")
         if h.link_age_s > p.link_stale_s:
             faults.append(f"link_stale: telemetry {h.link_age_s:.2f} s old > {p.link_stale_s:g} s")
 

@@ -124,11 +124,11 @@ def test_uncertainty_with_hysteresis():
 
 def test_collision_imminent_with_hysteresis():
     sup = Supervisor()
-    seq = [h(rng=2.0), h(rng=0.65)] + [h(rng=0.9)] * 20 + [h(rng=1.2)] * (RECOVER_STEPS + 1)
+    seq = [h(rng=2.0), h(rng=0.65)] + [h(rng=1.0)] * 20 + [h(rng=1.2)] * (RECOVER_STEPS + 1)
     got = modes(sup, seq)
     assert got[:2] == ["policy", "bba"] and got[2:-1] == ["bba"] * (20 + RECOVER_STEPS) and got[-1] == "policy"
-    assert sup.switches[0].reasons[0] == "collision_imminent: closest range 0.65 m < 0.7 m"
-    assert sup.step(h(rng=0.75)).mode == Mode.POLICY  # inside the band: no fault, no switch
+    assert sup.switches[0].reasons[0] == "collision_imminent: closest range 0.650 m < 0.8 m"
+    assert sup.step(h(rng=0.9)).mode == Mode.POLICY  # inside the band: no fault, no switch
 
 
 def test_stale_link_goes_to_bba():

@@ -138,15 +138,16 @@ def test_collision_guard_takes_over_before_the_column(goal_policy):
 
 
 def test_late_policy_hands_over_and_comes_back(goal_policy):
-    faulty = FaultyPolicy(load_policy(goal_policy), "late", after=20, duration=3, late_s=0.15)
+    # late at steps 5-7, while every range is over 1.5 m (later the column comes within collision_clear_m)
+    faulty = FaultyPolicy(load_policy(goal_policy), "late", after=5, duration=3, late_s=0.15)
     sp = SupervisedPolicy(faulty)
     r = mission("air-water", sp)
     s = sp.switches
     print(f"\nlate policy: switches {[str(x) for x in s]}")
-    assert (s[0].step, s[0].to_mode) == (20, "bba") and s[0].reasons[0].startswith("policy_late")
-    back = 23 + round(P.recover_s / ob.STEP_S)  # first clear step + recover_s
+    assert (s[0].step, s[0].to_mode) == (5, "bba") and s[0].reasons[0].startswith("policy_late")
+    back = 8 + round(P.recover_s / ob.STEP_S)  # first clear step + recover_s
     assert (s[1].step, s[1].to_mode) == (back, "policy")
-    assert r["modes"][20:back] == ["bba"] * (back - 20) and r["modes"][back] == "policy"
+    assert r["modes"][5:back] == ["bba"] * (back - 5) and r["modes"][back] == "policy"
     assert r["info"]["arrived"] and not r["info"]["collided"]
 
 
