@@ -11,6 +11,10 @@ The configs are the algorithms' own with tiny-task settings (small networks so t
 gradient steps fit in the minute, a short discount for the 25-step horizon, faster targets);
 everything else, the paper's actor-update schedule for the LSTM agents included, is default.
 Slow: about 4 CPU minutes in all (outside `make test`), one file per algorithm.
+
+Seed 0 is the test. RL on a one-minute budget varies by seed: with these settings seeds 0 and 1
+gave 100% for every algorithm except DDPG-MLP seed 1 (collapsed to 0% after reaching 95% in
+training) and SAC-LSTM seed 1 (100%, but 61 CPU s on a loaded machine); see docs/agents.md.
 """
 
 import math
@@ -27,6 +31,7 @@ from huauv_stack.agents.trainer import RunSpec, train
 torch.set_num_threads(1)
 
 HORIZON = 25
+DISTANCE_M = 1.2
 EVAL_EPISODES = 50
 COMMON = {"gamma": 0.9, "tau": 0.02, "start_steps": 500, "batch_size": 64, "buffer_size": 50_000}
 LSTM = {"lstm_hidden": 32, "hidden": [64]}
@@ -44,22 +49,27 @@ class Reach(gym.Wrapper):
 
     START = np.array([0.0, 0.0, 2.5])
 
-    def __init__(self, env, distance_m: float = 1.2):
+    def __init__(self, env, distance_m: float = 1.2, max_elevation_deg: float = 45.0):
         super().__init__(env)
         self.distance_m = distance_m
+        self.max_elevation_rad = math.radians(max_elevation_deg)
         self._rng = np.random.default_rng(0)
 
     def reset(self, *, seed=None, options=None):
         if seed is not None:
             self._rng = np.random.default_rng(seed)
-        e = self._rng.uniform(-math.pi / 4, math.pi / 4)
+        e = self._rng.uniform(-self.max_elevation_rad, self.max_elevation_rad)
         target = self.START + self.distance_m * np.array([math.cos(e), 0.0, math.sin(e)])
         return self.env.reset(seed=seed, options={"start": self.START, "target": target, "yaw_rad": 0.0})
 
 
+MAX_ELEVATION_DEG = 45.0
+
+
 def make_reach():
     return Reach(gym.make("huauv/Nav-v0", scenario="env1", task="air-water", mode="eval", reward="shaped",
-                          max_steps=HORIZON))
+                          max_steps=HORIZON), distance_m=DISTANCE_M,
+                 max_elevation_deg=MAX_ELEVATION_DEG)
 
 
 def success_rate(policy) -> float:

@@ -5,7 +5,9 @@ env_steps_per_s: rollout steps in huauv/Nav-v0 (env1, train mode), the agent act
 behaviour policy, no learning. grad_steps_per_s: gradient steps (critic every step, actor on
 the paper's schedule) on a buffer of real transitions. projected_1500_episodes_s: 1500 episodes
 of `assumed_steps_per_episode` steps (500, the step limit: an upper bound, as every episode
-would time out) at one gradient step per env step, the paper's ratio.
+would time out) at one gradient step per env step, the paper's ratio. For the LSTM agents,
+grad_steps_per_s_single and projected_1500_episodes_s_single give the same for mode="single"
+(the authors' one-step LSTM).
 """
 
 from __future__ import annotations
@@ -35,6 +37,21 @@ def _rollout(env, agent, buffer, steps: int, seed: int) -> float:
     return steps / (time.perf_counter() - t0)
 
 
+def _grad_rate(agent, buffer, grad_steps: int, repeats: int) -> float:
+    agent.update(buffer, 0)  # warm-up (allocations)
+    rates = []
+    for i in range(repeats):
+        t0 = time.perf_counter()
+        for k in range(grad_steps):
+            agent.update(buffer, global_step=i * grad_steps + k)
+        rates.append(grad_steps / (time.perf_counter() - t0))
+    return statistics.median(rates)
+
+
+def _projected(env_rate: float, grad_rate: float) -> int:
+    return round(EPISODES * STEPS_PER_EPISODE * (1.0 / env_rate + 1.0 / grad_rate))
+
+
 def run(quick: bool = False) -> dict:
     import gymnasium as gym
     import torch
@@ -56,23 +73,25 @@ def run(quick: bool = False) -> dict:
             buffer = ReplayBuffer(fill_steps + roll_steps * repeats, od, ad)
             _rollout(env, agent, buffer, fill_steps - roll_steps * repeats, seed=0)
             env_rates = [_rollout(env, agent, buffer, roll_steps, seed=1000 * (i + 1)) for i in range(repeats)]
-            agent.update(buffer, 0)  # warm-up (allocations)
-            grad_rates = []
-            for i in range(repeats):
-                t0 = time.perf_counter()
-                for k in range(grad_steps):
-                    agent.update(buffer, global_step=i * grad_steps + k)
-                grad_rates.append(grad_steps * agent.cfg.gradient_steps / (time.perf_counter() - t0))
-            env_rate, grad_rate = statistics.median(env_rates), statistics.median(grad_rates)
-            per_step_s = 1.0 / env_rate + agent.cfg.gradient_steps / grad_rate
+            env_rate = statistics.median(env_rates)
+            grad_rate = _grad_rate(agent, buffer, grad_steps, repeats)
             result[algo] = {
                 "env_steps_per_s": round(env_rate, 1),
                 "grad_steps_per_s": round(grad_rate, 1),
-                "projected_1500_episodes_s": round(EPISODES * STEPS_PER_EPISODE * per_step_s),
+                "projected_1500_episodes_s": _projected(env_rate, grad_rate),
                 "assumed_steps_per_episode": STEPS_PER_EPISODE,
                 "batch_size": agent.cfg.batch_size,
                 "mode": getattr(agent.cfg, "mode", "mlp"),
             }
+            if algo.endswith("lstm"):
+                from huauv_stack.agents import algo_module
+
+                single = make_agent(algo, od, ad, algo_module(algo).Config(mode="single"),
+                                    max_steps=EPISODES * STEPS_PER_EPISODE, seed=0,
+                                    obs_low=env.observation_space.low, obs_high=env.observation_space.high)
+                g1 = _grad_rate(single, buffer, grad_steps, repeats)
+                result[algo]["grad_steps_per_s_single"] = round(g1, 1)
+                result[algo]["projected_1500_episodes_s_single"] = _projected(env_rate, g1)
         env.close()
         result["paper_gazebo_projected_1500_episodes_s"] = EPISODES * PAPER_GAZEBO_S_PER_EPISODE
         return result

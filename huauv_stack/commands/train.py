@@ -27,7 +27,7 @@ def add_parser(sub) -> None:
                        description=__doc__.split("\n\n")[0])
     p.add_argument("--algo", choices=ALGOS, help="algorithm (required for a new run)")
     p.add_argument("--scenario", help="scenario name or .toml path to train in (default env1)")
-    p.add_argument("--task", help="task whose start points seed training episodes' starts (default air-water)")
+    p.add_argument("--task", help="the env's task (default air-water; training draws starts near both tasks' starts)")
     p.add_argument("--episodes", type=int, help=f"training episodes (default {DEFAULT_EPISODES}, the paper's)")
     p.add_argument("--out", required=True, help="run folder (config, logs, checkpoints, policy.npz)")
     p.add_argument("--seed", type=int, help="seed (default 0)")

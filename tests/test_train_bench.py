@@ -1,0 +1,20 @@
+"""`huauv bench train --json`: one JSON object keyed by algorithm with the three figures."""
+
+import json
+import subprocess
+import sys
+
+
+def test_bench_train_quick_json():
+    p = subprocess.run([sys.executable, "-m", "huauv_stack.cli", "bench", "train", "--json", "--quick"],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr[-2000:]
+    r = json.loads(p.stdout)
+    assert set(r) >= {"td3-lstm", "sac-lstm", "ddpg-mlp", "sac-mlp"}
+    for algo in ("td3-lstm", "sac-lstm", "ddpg-mlp", "sac-mlp"):
+        v = r[algo]
+        assert v["env_steps_per_s"] > 0 and v["grad_steps_per_s"] > 0 and v["batch_size"] == 256
+        per_step = 1 / v["env_steps_per_s"] + 1 / v["grad_steps_per_s"]
+        assert abs(v["projected_1500_episodes_s"] - 1500 * 500 * per_step) <= 1
+    assert r["td3-lstm"]["mode"] == "recurrent" and "grad_steps_per_s_single" in r["td3-lstm"]
+    assert r["paper_gazebo_projected_1500_episodes_s"] == 1500 * 45
