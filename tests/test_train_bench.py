@@ -14,7 +14,8 @@ def test_bench_train_quick_json():
     for algo in ("td3-lstm", "sac-lstm", "ddpg-mlp", "sac-mlp"):
         v = r[algo]
         assert v["env_steps_per_s"] > 0 and v["grad_steps_per_s"] > 0 and v["batch_size"] == 256
-        per_step = 1 / v["env_steps_per_s"] + 1 / v["grad_steps_per_s"]
-        assert abs(v["projected_1500_episodes_s"] - 1500 * 500 * per_step) <= 1
+        per_step = 1 / v["env_steps_per_s"] + 1 / v["grad_steps_per_s"]  # the rates are rounded to 0.1
+        assert abs(v["projected_1500_episodes_s"] / (1500 * 500 * per_step) - 1) < 2e-3
+        assert v["projected_1500_episodes_s_train_every_4"] < v["projected_1500_episodes_s"]
     assert r["td3-lstm"]["mode"] == "recurrent" and "grad_steps_per_s_single" in r["td3-lstm"]
     assert r["paper_gazebo_projected_1500_episodes_s"] == 1500 * 45

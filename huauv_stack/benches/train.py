@@ -7,7 +7,9 @@ the paper's schedule) on a buffer of real transitions. projected_1500_episodes_s
 of `assumed_steps_per_episode` steps (500, the step limit: an upper bound, as every episode
 would time out) at one gradient step per env step, the paper's ratio. For the LSTM agents,
 grad_steps_per_s_single and projected_1500_episodes_s_single give the same for mode="single"
-(the authors' one-step LSTM).
+(the authors' one-step LSTM); *_train_every_4 projects a gradient step every 4 env steps (the
+bundled recipe's CPU budget). Times are this process's CPU seconds (one thread), so other jobs
+on the machine do not skew them: a figure per dedicated core.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ def _rollout(env, agent, buffer, steps: int, seed: int) -> float:
     obs, _ = env.reset(seed=seed)
     agent.reset_episode()
     ep, t = 0, 0
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     for _ in range(steps):
         a = agent.act(obs, global_step=10**9, explore=True)  # past start_steps: the policy acts
         nxt, r, term, trunc, _ = env.step(a)
@@ -34,22 +36,22 @@ def _rollout(env, agent, buffer, steps: int, seed: int) -> float:
             ep, t = ep + 1, 0
             obs, _ = env.reset(seed=seed + ep)
             agent.reset_episode()
-    return steps / (time.perf_counter() - t0)
+    return steps / (time.process_time() - t0)
 
 
 def _grad_rate(agent, buffer, grad_steps: int, repeats: int) -> float:
     agent.update(buffer, 0)  # warm-up (allocations)
     rates = []
     for i in range(repeats):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         for k in range(grad_steps):
             agent.update(buffer, global_step=i * grad_steps + k)
-        rates.append(grad_steps / (time.perf_counter() - t0))
+        rates.append(grad_steps / (time.process_time() - t0))
     return statistics.median(rates)
 
 
-def _projected(env_rate: float, grad_rate: float) -> int:
-    return round(EPISODES * STEPS_PER_EPISODE * (1.0 / env_rate + 1.0 / grad_rate))
+def _projected(env_rate: float, grad_rate: float, train_every: int = 1) -> int:
+    return round(EPISODES * STEPS_PER_EPISODE * (1.0 / env_rate + 1.0 / (grad_rate * train_every)))
 
 
 def run(quick: bool = False) -> dict:
@@ -79,6 +81,7 @@ def run(quick: bool = False) -> dict:
                 "env_steps_per_s": round(env_rate, 1),
                 "grad_steps_per_s": round(grad_rate, 1),
                 "projected_1500_episodes_s": _projected(env_rate, grad_rate),
+                "projected_1500_episodes_s_train_every_4": _projected(env_rate, grad_rate, 4),
                 "assumed_steps_per_episode": STEPS_PER_EPISODE,
                 "batch_size": agent.cfg.batch_size,
                 "mode": getattr(agent.cfg, "mode", "mlp"),
