@@ -1,9 +1,10 @@
 """The lost-link failsafe through real processes: `huauv fly` reaches `huauv sitl` (real time)
-through a UDP relay that, for 8 s, drops every datagram from the autopilot to the companion
+through a UDP relay that, for 10 s, drops every datagram from the autopilot to the companion
 (the downlink fails, the uplink works, as a radio or tether fault can). The navigator holds,
 then surfaces, then holds at the surface, all on its own failsafe setpoints; when telemetry
 comes back, the BBA flies on. The vehicle's ground truth comes straight from the SITL (a second
-MAVLink client that is not behind the relay)."""
+MAVLink client that is not behind the relay), timed against the failsafe's setpoints in the
+navigator's tlog (both wall clock). Default supervisor parameters."""
 
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ import threading
 import time
 
 import numpy as np
+from pymavlink import mavutil
 from test_sitl import ROOT, Sitl
 from test_supervisor_sitl import goal_onnx  # noqa: F401  (fixture)
 
@@ -61,7 +63,7 @@ class DownlinkCut:
 
 
 def test_downlink_outage_holds_then_surfaces_then_the_bba_flies_on(tmp_path, goal_onnx):  # noqa: F811
-    cut_s = 8.0
+    cut_s = 10.0  # 1.5 s to declare the link lost, 2 s hold, about 4 s climb, the rest held at the surface
     sitl = Sitl(speedup="1", task="water-air")  # real time: the failsafe runs on wall time
     relay = DownlinkCut(sitl.port)
     truth: list[tuple[float, float, float, float, float, float]] = []  # wall, t, up, v_north, v_east, v_up
@@ -70,26 +72,25 @@ def test_downlink_outage_holds_then_surfaces_then_the_bba_flies_on(tmp_path, goa
     def on_message(m):
         rec(m)
         if m.get_type() == "LOCAL_POSITION_NED":
-            truth.append((time.monotonic(), m.time_boot_ms * 1e-3, -m.z, m.vx, m.vy, -m.vz))
+            truth.append((time.time(), m.time_boot_ms * 1e-3, -m.z, m.vx, m.vy, -m.vz))
 
     sitl.v.on_message = on_message
     out = tmp_path / "mission.json"
     cmd = [sys.executable, "-m", "huauv_stack.cli", "fly", "--mavlink", f"udpout:127.0.0.1:{relay.port}",
            "--policy", str(goal_onnx), "--scenario", "env1", "--task", "water-air", "--max-steps", "60",
-           "--json", str(out), "--tlog", str(tmp_path / "fly.tlog"),
-           "--supervisor-param", "link_lost_s=1.0", "--supervisor-param", "lost_hold_s=1.0"]
+           "--json", str(out), "--tlog", str(tmp_path / "fly.tlog")]
     proc = subprocess.Popen(cmd, cwd=ROOT, stderr=subprocess.PIPE, text=True)
     try:
         v = sitl.v
         v.wait_for(lambda: v.armed and v.custom_mode == 4, 60.0, "the navigator to arm in GUIDED")
         sitl.wait_vehicle_time(v.vehicle_time_s + 1.0)  # 1 s of flight: climbing, under water
         relay.cut = True
-        c0 = time.monotonic()
-        while time.monotonic() < c0 + cut_s:
+        c0 = time.time()
+        while time.time() < c0 + cut_s:
             v.poll(0.02)
         relay.cut = False
-        c1 = time.monotonic()
-        while proc.poll() is None and time.monotonic() < c1 + 60:
+        c1 = time.time()
+        while proc.poll() is None and time.time() < c1 + 60:
             v.poll(0.02)
         err = proc.communicate(timeout=30)[1]
     finally:
@@ -108,22 +109,36 @@ def test_downlink_outage_holds_then_surfaces_then_the_bba_flies_on(tmp_path, goa
     assert sup["switches"][0]["reasons"][0].startswith("link_lost")
     assert sup["switches"][2]["reasons"][0].startswith("surfaced")
     assert sup["switches"][3]["reasons"][0].startswith("link restored")
-    assert 0.6 * (cut_s - 1.0) / 0.2 <= m["failsafe_setpoints"] <= (cut_s - 1.0) / 0.2 + 2  # 5 Hz, wall
+    fs = (cut_s - 1.5) / 0.2  # failsafe setpoints at 5 Hz of wall time after 1.5 s of silence
+    assert 0.6 * fs <= m["failsafe_setpoints"] <= fs + 2
+
+    # the failsafe's setpoints in the tlog: unstamped (time_boot_ms 0), hold (vz 0) or climb (vz < 0)
+    log = mavutil.mavlink_connection(str(tmp_path / "fly.tlog"))
+    sent = []
+    while (msg := log.recv_match(type="SET_POSITION_TARGET_LOCAL_NED")) is not None:
+        if msg.time_boot_ms == 0:
+            sent.append((msg._timestamp, msg.vx, msg.vz))
+    sent = np.array(sent)
+    assert len(sent) == m["failsafe_setpoints"] and np.all(sent[:, 1] == 0.0)
+    climb = sent[:, 2] < 0
+    i_climb = int(np.argmax(climb))
+    i_top = i_climb + int(np.argmin(climb[i_climb:]))  # the first hold after the climb
+    assert np.all(~climb[:i_climb]) and np.all(climb[i_climb:i_top]) and np.all(~climb[i_top:])
+    hold0, climb0, top, last = sent[0, 0], sent[i_climb, 0], sent[i_top, 0], sent[-1, 0]
+    assert 1.8 <= climb0 - hold0 <= 2.2  # lost_hold_s
+    assert np.allclose(sent[climb, 2], -0.25)  # climbing at surface_climb_mps (NED: up is negative)
 
     tr = np.array(truth)
     wall, up, speed, v_up = tr[:, 0], tr[:, 2], np.linalg.norm(tr[:, 3:6], axis=1), tr[:, 5]
-    at_cut = up[np.searchsorted(wall, c0)]
-    assert at_cut < -0.2  # under water when the link went
 
     def window(a, b):
-        return (wall >= c0 + a) & (wall <= c0 + b)
+        return (wall >= a) & (wall <= b)
 
-    hold = window(1.0 + 0.7, 2.0)  # hold starts 1 s into the silence; 0.7 s to stop
-    assert hold.sum() > 5 and speed[hold].max() < 0.06
-    surf_end = c0 + 2.0 + (0.5 - at_cut) / 0.25  # roughly: climb from about there to +0.5 m
-    climbing = (wall >= c0 + 2.0 + 0.8) & (wall <= surf_end - 1.0)
+    assert up[np.searchsorted(wall, hold0)] < -0.2  # under water when the failsafe began
+    hold = window(climb0 - 0.7, climb0)  # stopped within 1.3 s of the first hold setpoint
+    assert hold.sum() > 10 and speed[hold].max() < 0.06
     # climbing all the way at about the commanded 0.25 m/s (slower for a moment through the surface)
-    assert climbing.sum() > 10 and v_up[climbing].min() > 0.1 and 0.2 <= v_up[climbing].mean() <= 0.3
-    before_restore = (wall >= c1 - 0.6) & (wall <= c1)
-    assert 0.2 <= up[before_restore].min() and up[before_restore].max() <= 0.9  # held out of the water
-    assert speed[before_restore].max() < 0.1
+    climbing = window(climb0 + 0.8, top)
+    assert climbing.sum() > 20 and v_up[climbing].min() > 0.1 and 0.2 <= v_up[climbing].mean() <= 0.3
+    held = window(last - 0.6, last)  # the end of the outage: holding, out of the water
+    assert held.sum() > 10 and 0.2 <= up[held].min() and up[held].max() <= 0.9 and speed[held].max() < 0.1
