@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup build-c demo test lint bench clean
+.PHONY: setup build-c demo test test-slow lint bench clean
 
 setup: $(STAMP)
 
@@ -29,6 +29,10 @@ demo: $(STAMP) build-c
 test: $(STAMP) build-c
 	$(BIN)/python -m pytest
 
+# Long runs outside `make test`: each algorithm learning a tiny reach task (about a CPU minute each).
+test-slow: $(STAMP) build-c
+	$(BIN)/python -m pytest -m slow
+
 lint: $(STAMP)
 	$(BIN)/ruff check .
 
@@ -37,6 +41,8 @@ bench: $(STAMP) build-c
 	$(BIN)/huauv bench controller --json
 	$(BIN)/huauv bench ekf --json
 	$(BIN)/huauv bench sitl --json
+	$(BIN)/huauv bench policy --json
+	$(BIN)/huauv bench train --json
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -90,16 +90,24 @@ class NavEnv(gym.Env):
         self.controller = self._ctrl_cls(self.sim.p)
 
     def _random_goal(self, start: np.ndarray) -> np.ndarray:
+        """A free goal in the goal box, at least 1 m from start; with goal_max_distance_m set,
+        drawn in the shell between 1 m and that distance around the start (not by rejection
+        over the whole box, which rarely hits a thin shell)."""
         s, rng = self.scenario, self.np_random
         lo, hi = np.asarray(s.goal_min), np.asarray(s.goal_max)
-        for _ in range(1000):
-            g = rng.uniform(lo, hi)
-            dist = float(np.linalg.norm(g - start))
-            if dist < 1.0 or not s.is_free(g):
-                continue
-            if self.cfg.goal_max_distance_m > 0 and dist > self.cfg.goal_max_distance_m:
-                continue
-            return g
+        r_max = self.cfg.goal_max_distance_m
+        for _ in range(2000):
+            if r_max > 0:
+                d = rng.normal(size=3)
+                g = start + d / np.linalg.norm(d) * rng.uniform(1.0, max(r_max, 1.0))
+                if np.any(g < lo) or np.any(g > hi):
+                    continue
+            else:
+                g = rng.uniform(lo, hi)
+                if float(np.linalg.norm(g - start)) < 1.0:
+                    continue
+            if s.is_free(g):
+                return g
         raise RuntimeError(f"{s.source}: could not draw a free training goal in the goal box")
 
     def _observe(self) -> np.ndarray:

@@ -120,3 +120,11 @@ def test_vector_env_steps_in_parallel():
         assert obs.shape == (2, 26) and r.shape == (2,)
     finally:
         venv.close()
+
+
+def test_near_goals_are_drawn_in_the_shell_around_the_start():
+    env = NavEnv(scenario="env1", mode="train", goal_max_distance_m=1.2)
+    for s in range(20):
+        obs, info = env.reset(seed=s)
+        d = np.linalg.norm(info["target_m"] - info["position_m"])
+        assert 1.0 - 1e-9 <= d <= 1.2 + 1e-9

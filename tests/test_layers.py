@@ -30,7 +30,8 @@ def test_controllers_import_numpy_and_casadi_only():
 
 def test_companion_runtime_without_mujoco_or_torch():
     rc, err = _imports_without(
-        ["huauv_stack.ekf", "huauv_stack.bba", "sim.observation", "sim.beams", "sim.measurements", "sim.noise"],
+        ["huauv_stack.ekf", "huauv_stack.bba", "huauv_stack.supervisor", "huauv_stack.onnx_policy",
+         "sim.observation", "sim.beams", "sim.measurements", "sim.noise"],
         ["mujoco", "torch", "gymnasium"],
     )
     assert rc == 0, err
