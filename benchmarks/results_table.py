@@ -97,10 +97,20 @@ def main() -> int:
             f"![{r['scenario']} {r['task']} {r['policy']}](results/{loc}_{r['scenario']}_{r['task']}_"
             f"{r['policy'].split(':')[-1]}.png)" for r in rows
         )
+        from huauv_stack.evaluation import PAPER_TABLE_I
+
+        verdict = ["| row | ours | paper | |", "| --- | --- | --- | --- |"]
+        for r in rows:
+            key = (r["scenario"], r["task"], r["policy"].split(":")[-1])
+            if key in PAPER_TABLE_I:
+                theirs = PAPER_TABLE_I[key][2]
+                word = "below the paper" if r["successes"] < theirs else "at or above the paper"
+                verdict.append(f"| {' '.join(key)} | {r['successes']} | {theirs} | {word} |")
         sections.append(
             f"## Localization: {loc}\n\n```sh\n{shown}\n```\n\n({wall:.0f} s wall for the rows not "
             f"already in out/eval)\n\n```\n{table}\n```\n\n![success](results/{loc}_success.png)\n\n"
-            f"<details><summary>JSON per row</summary>\n\n```json\n"
+            "Against the paper, row by row:\n\n" + "\n".join(verdict) + "\n\n"
+            "<details><summary>JSON per row</summary>\n\n```json\n"
             + "\n".join(json.dumps(r) for r in rows) + f"\n```\n</details>\n\n{plots}\n"
         )
     page = [
