@@ -28,6 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
+from sim.observation import check_observation
+
 FORMAT = "huauv-onnx-policy/1"
 META_KEY = "huauv_policy"
 INPUT_OBS, INPUT_LENGTH, OUTPUT_ACTION = "obs", "length", "action"
@@ -97,11 +99,7 @@ class OnnxPolicy:
         return {INPUT_OBS: self._obs, INPUT_LENGTH: self._len}
 
     def act(self, obs: np.ndarray) -> np.ndarray:
-        x = np.asarray(obs, np.float32)
-        if x.shape != (self.obs_dim,):
-            raise ValueError(f"observation must have shape ({self.obs_dim},), got {x.shape}")
-        if not np.all(np.isfinite(x)):
-            raise ValueError("observation contains NaN or inf")
+        x = check_observation(obs, self.obs_dim)
         self._hist.append(x.copy())
         (out,) = self.session.run([OUTPUT_ACTION], self.window_inputs())
         return np.asarray(out[0], np.float32)

@@ -48,6 +48,16 @@ def build_observation(ranges_m: np.ndarray, prev_action: np.ndarray, target_vals
     return np.clip(obs, OBS_LOW, OBS_HIGH)
 
 
+def check_observation(obs, dim: int = OBS_DIM) -> np.ndarray:
+    """A policy's input as float32, refused with the reason when its shape or values are wrong."""
+    x = np.asarray(obs, np.float32)
+    if x.shape != (dim,):
+        raise ValueError(f"observation must have shape ({dim},), got {x.shape}")
+    if not np.all(np.isfinite(x)):
+        raise ValueError("observation contains NaN or inf")
+    return x
+
+
 class ActionError(ValueError):
     """An action the env or the navigator refuses (NaN, wrong shape, out of [-1, 1])."""
 

@@ -19,6 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from sim.observation import check_observation
+
 FORMAT = "huauv-policy/1"
 POLICY_FILE = "policy.npz"
 
@@ -63,11 +65,7 @@ class Policy:
         self._hist.clear()
 
     def act(self, obs: np.ndarray) -> np.ndarray:
-        x = np.asarray(obs, np.float32)
-        if x.shape != (self.obs_dim,):
-            raise ValueError(f"observation must have shape ({self.obs_dim},), got {x.shape}")
-        if not np.all(np.isfinite(x)):
-            raise ValueError("observation contains NaN or inf")
+        x = check_observation(obs, self.obs_dim)
         x = (x - self._offset) * self._scale
         if self.arch == "lstm":
             self._hist.append(x)
