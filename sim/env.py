@@ -20,6 +20,8 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 
+from controllers.geometric import GeometricController
+from controllers.types import VelocitySetpoint
 from sim import observation as ob
 from sim.fast import ControllerHook
 from sim.generator import generate_scenario
@@ -67,8 +69,6 @@ class NavEnv(gym.Env):
         ]
         self._sims: dict[int, Simulator] = {}
         self._localizer = make_localizer(c.localization, noise=c.noise)
-        from controllers.geometric import GeometricController  # lower layer, pure
-
         self._ctrl_cls = GeometricController
         self._use(0)
 
@@ -168,8 +168,6 @@ class NavEnv(gym.Env):
         cmd = ob.scale_action(a)
         sim = self.sim
         yaw = yaw_of_quat(sim.d.qpos[3:7])
-        from controllers.types import VelocitySetpoint
-
         sp = VelocitySetpoint(velocity_mps=cmd.world_velocity(yaw), yaw_rad=yaw + cmd.yaw_change_rad)
         # A ControllerHook lets the sim's C kernel run the controller's generated C per tick.
         sim.set_controller(ControllerHook(self.controller, sp, sim.dt_ctrl_s))
