@@ -71,13 +71,39 @@ class RunSpec:
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     config: dict[str, Any] = field(default_factory=dict)
     checkpoint_every: int = 50
+    demos: int = 0  # BBA episodes whose transitions prefill the replay buffer before training
 
     def key(self) -> dict[str, Any]:
         """The fields that define the learning run (checkpoint_every may change on resume)."""
         return json.loads(json.dumps({
             "algo": self.algo, "seed": self.seed, "episodes": self.episodes,
             "env_id": self.env_id, "env_kwargs": self.env_kwargs, "config": self.config,
+            "demos": self.demos,
         }))
+
+
+DEMO_EPISODE_BASE = 1_000_000_000  # episode ids (and seed indices) of demonstration episodes
+
+
+def prefill_with_bba(env, buffer: ReplayBuffer, episodes: int, seed: int) -> int:
+    """Roll out the behaviour-based navigator in the training env and store its transitions
+    (off-policy learning from demonstrations). Returns the env steps taken."""
+    from huauv_stack.bba import BBA, NavContext
+
+    bba, steps = BBA(), 0
+    for i in range(episodes):
+        obs, info = env.reset(seed=episode_seed(seed, DEMO_EPISODE_BASE + i))
+        bba.reset()
+        water_z = env.unwrapped.scenario.tank.water_z
+        t, terminated, truncated = 0, False, False
+        while not (terminated or truncated):
+            ctx = NavContext(info["range_sensor"], float(info["position_m"][2] - water_z))
+            action = bba.act(obs, ctx)
+            next_obs, reward, terminated, truncated, info = env.step(action)
+            buffer.add(obs, action, reward, next_obs, terminated, DEMO_EPISODE_BASE + i, t)
+            obs, t = next_obs, t + 1
+        steps += t
+    return steps
 
 
 def _episode_limit(env) -> int:
@@ -124,7 +150,7 @@ def train(
         saved = read_spec(out)
         if not resume:
             raise RunError(f"{out}: already holds a run (pass --resume to continue it, or choose another --out)")
-        diffs = [k for k, v in spec.key().items() if saved.get(k) != v]
+        diffs = [k for k, v in spec.key().items() if saved.get(k, 0 if k == "demos" else None) != v]
         if diffs:
             raise RunError(f"{out}: --resume with different {', '.join(diffs)} than the saved run")
     elif resume and ckpt_path.exists():
@@ -165,6 +191,8 @@ def train(
                 **git_commit(), "versions": package_versions(), "argv": argv,
                 "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
         atomic_write_json(out / CONFIG, meta)
+        if spec.demos:
+            prefill_with_bba(env, buffer, spec.demos, spec.seed)
 
     run_meta = {"algo": spec.algo, "seed": spec.seed, "env_id": spec.env_id, "env_kwargs": spec.env_kwargs}
 

@@ -38,6 +38,7 @@ def add_parser(sub) -> None:
     p.add_argument("--checkpoint-every", type=int,
                    help=f"episodes between checkpoints (default {DEFAULT_CHECKPOINT_EVERY})")
     p.add_argument("--config", help="TOML or JSON file of hyperparameter and env overrides")
+    p.add_argument("--demos", type=int, help="BBA episodes to prefill the replay buffer with (default 0)")
     p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-tensorboard", action="store_true", help="no TensorBoard event files")
@@ -99,10 +100,10 @@ def build_spec(args):
 
     if args.resume and (out / CONFIG).exists():
         saved = read_spec(out)
-        given = {"algo": args.algo, "seed": args.seed, "episodes": args.episodes}
+        given = {"algo": args.algo, "seed": args.seed, "episodes": args.episodes, "demos": args.demos}
         for k, v in given.items():
-            if v is not None and v != saved[k]:
-                raise UserError(f"--resume: --{k} {v} differs from the saved run's {saved[k]} in {out / CONFIG}")
+            if v is not None and v != saved.get(k, 0):
+                raise UserError(f"--resume: --{k} {v} differs from the saved run's {saved.get(k, 0)} in {out / CONFIG}")
         env_kwargs = saved["env_kwargs"]
         for k, v in (("scenario", args.scenario), ("task", args.task)):
             if v is not None and v != env_kwargs.get(k):
@@ -120,7 +121,8 @@ def build_spec(args):
                                 f"in {out / CONFIG}")
         every = args.checkpoint_every or saved.get("checkpoint_every", DEFAULT_CHECKPOINT_EVERY)
         return RunSpec(algo=saved["algo"], seed=saved["seed"], episodes=saved["episodes"], env_id=saved["env_id"],
-                       env_kwargs=env_kwargs, config=saved["config"], checkpoint_every=every)
+                       env_kwargs=env_kwargs, config=saved["config"], checkpoint_every=every,
+                       demos=saved.get("demos", 0))
 
     if args.algo is None:
         raise UserError("--algo is required for a new run (or pass --resume with the --out of an existing one)")
@@ -138,9 +140,12 @@ def build_spec(args):
     _check_env_kwargs(env_kwargs, args.config or "env")
     if env_kwargs.get("mode") != "train":
         raise UserError(f"{args.config}: env mode must be 'train' for training")
+    if args.demos is not None and args.demos < 0:
+        raise UserError(f"--demos must be >= 0, got {args.demos}")
     return RunSpec(algo=args.algo, seed=0 if args.seed is None else args.seed,
                    episodes=args.episodes or DEFAULT_EPISODES, env_kwargs=env_kwargs,
-                   config=config_to_dict(cfg), checkpoint_every=args.checkpoint_every or DEFAULT_CHECKPOINT_EVERY)
+                   config=config_to_dict(cfg), checkpoint_every=args.checkpoint_every or DEFAULT_CHECKPOINT_EVERY,
+                   demos=args.demos or 0)
 
 
 def _train_one(spec, out: str, resume: bool, progress: bool, tensorboard: bool, threads: int, argv) -> dict:
