@@ -203,3 +203,38 @@ class OffPolicyAgent:
         if extra_meta:
             meta["run"] = json.loads(json.dumps(extra_meta, default=str))
         save_policy(path, self.policy_params(), meta)
+
+
+class EntropyTuning:
+    """SAC's stochastic acting and learned entropy weight, shared by sac-lstm and sac-mlp:
+    alpha = exp(log_alpha), tuned toward target_entropy = target_entropy_per_dim x dim(A)."""
+
+    def init_entropy(self, cfg, act_dim: int) -> None:
+        import math
+
+        self.log_alpha = torch.tensor([math.log(cfg.alpha)], requires_grad=True)
+        self.alpha_opt = torch.optim.Adam([self.log_alpha], lr=cfg.lr)
+        self.target_entropy = cfg.target_entropy_per_dim * act_dim
+
+    @property
+    def alpha(self) -> float:
+        return float(self.log_alpha.exp().item())
+
+    def policy_action(self, obs, explore: bool) -> np.ndarray:
+        a, _, greedy = self.actor.sample(obs, self.gen)
+        return last(a if explore else greedy)
+
+    def update_alpha(self, logp: torch.Tensor, weight: torch.Tensor | None = None) -> None:
+        """One step on the alpha loss; `weight` (summing to 1) weights the samples, else the mean."""
+        x = self.log_alpha * (logp.detach() + self.target_entropy)
+        alpha_loss = -(weight * x).sum() if weight is not None else -x.mean()
+        self.alpha_opt.zero_grad(set_to_none=True)
+        alpha_loss.backward()
+        self.alpha_opt.step()
+
+    def extra_state(self) -> dict:
+        return {"log_alpha": self.log_alpha.detach().clone()}
+
+    def load_extra_state(self, state: dict) -> None:
+        with torch.no_grad():
+            self.log_alpha.copy_(state["log_alpha"])

@@ -12,13 +12,11 @@ observations of the episode, in training and when acting.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
-import numpy as np
 import torch
 
-from huauv_stack.agents.base import MODES, OffPolicyAgent, last
+from huauv_stack.agents.base import MODES, EntropyTuning, OffPolicyAgent
 from huauv_stack.agents.common import hard_update, policy_freq, require_at_least, soft_update
 from huauv_stack.agents.networks import Actor, Critic
 
@@ -54,7 +52,7 @@ class Config:
             raise ValueError(f"alpha must be > 0, got {self.alpha}")
 
 
-class Agent(OffPolicyAgent):
+class Agent(EntropyTuning, OffPolicyAgent):
     algo = "sac-lstm"
     arch = "lstm"
 
@@ -69,18 +67,8 @@ class Agent(OffPolicyAgent):
         self.nets = {"actor": self.actor, "q1": self.q1, "q2": self.q2, "q1_t": self.q1_t, "q2_t": self.q2_t}
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=c.lr)
         self.q_opt = torch.optim.Adam([*self.q1.parameters(), *self.q2.parameters()], lr=c.lr)
-        self.log_alpha = torch.tensor([math.log(c.alpha)], requires_grad=True)
-        self.alpha_opt = torch.optim.Adam([self.log_alpha], lr=c.lr)
+        self.init_entropy(c, a)
         self.optims = {"actor": self.actor_opt, "q": self.q_opt, "alpha": self.alpha_opt}
-        self.target_entropy = c.target_entropy_per_dim * a
-
-    @property
-    def alpha(self) -> float:
-        return float(self.log_alpha.exp().item())
-
-    def policy_action(self, obs, explore: bool) -> np.ndarray:
-        a, _, greedy = self.actor.sample(obs, self.gen)
-        return last(a if explore else greedy)
 
     def period(self, global_step: int) -> int:
         return self.cfg.policy_period or policy_freq(global_step, self.max_steps)
@@ -113,18 +101,8 @@ class Agent(OffPolicyAgent):
             self.q1.requires_grad_(True)
             self.q2.requires_grad_(True)
             if c.autotune:
-                alpha_loss = -(w * self.log_alpha * (logp.detach() + self.target_entropy)).sum()
-                self.alpha_opt.zero_grad(set_to_none=True)
-                alpha_loss.backward()
-                self.alpha_opt.step()
+                self.update_alpha(logp, w)
             soft_update(self.q1_t, self.q1, c.tau)
             soft_update(self.q2_t, self.q2, c.tau)
             logs.update(actor_loss=actor_loss.item(), entropy=-(w * logp).sum().item())
         return logs
-
-    def extra_state(self) -> dict:
-        return {"log_alpha": self.log_alpha.detach().clone()}
-
-    def load_extra_state(self, state: dict) -> None:
-        with torch.no_grad():
-            self.log_alpha.copy_(state["log_alpha"])

@@ -6,14 +6,12 @@ automatic entropy tuning, the actor updated every step.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
-import numpy as np
 import torch
 import torch.nn.functional as F
 
-from huauv_stack.agents.base import OffPolicyAgent, last
+from huauv_stack.agents.base import EntropyTuning, OffPolicyAgent
 from huauv_stack.agents.common import hard_update, require_at_least, soft_update
 from huauv_stack.agents.networks import Actor, Critic
 
@@ -46,7 +44,7 @@ class Config:
             raise ValueError(f"alpha must be > 0, got {self.alpha}")
 
 
-class Agent(OffPolicyAgent):
+class Agent(EntropyTuning, OffPolicyAgent):
     algo = "sac-mlp"
     arch = "mlp"
 
@@ -63,18 +61,8 @@ class Agent(OffPolicyAgent):
             self.nets[f"q{i}"], self.nets[f"q{i}_t"] = q, qt
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=c.lr)
         self.q_opt = torch.optim.Adam([p for q in self.qs for p in q.parameters()], lr=c.lr)
-        self.log_alpha = torch.tensor([math.log(c.alpha)], requires_grad=True)
-        self.alpha_opt = torch.optim.Adam([self.log_alpha], lr=c.lr)
+        self.init_entropy(c, a)
         self.optims = {"actor": self.actor_opt, "q": self.q_opt, "alpha": self.alpha_opt}
-        self.target_entropy = c.target_entropy_per_dim * a
-
-    @property
-    def alpha(self) -> float:
-        return float(self.log_alpha.exp().item())
-
-    def policy_action(self, obs, explore: bool) -> np.ndarray:
-        a, _, greedy = self.actor.sample(obs, self.gen)
-        return last(a if explore else greedy)
 
     def train_step(self, b, clock: int, global_step: int) -> dict[str, float]:
         c = self.cfg
@@ -100,18 +88,8 @@ class Agent(OffPolicyAgent):
         for q in self.qs:
             q.requires_grad_(True)
         if c.autotune:
-            alpha_loss = -(self.log_alpha * (logp.detach() + self.target_entropy)).mean()
-            self.alpha_opt.zero_grad(set_to_none=True)
-            alpha_loss.backward()
-            self.alpha_opt.step()
+            self.update_alpha(logp)
         for q, qt in zip(self.qs, self.qs_t, strict=True):
             soft_update(qt, q, c.tau)
         return {"q_loss": q_loss.item(), "q1": qs[0].mean().item(), "actor_loss": actor_loss.item(),
                 "alpha": alpha.item(), "entropy": -logp.mean().item()}
-
-    def extra_state(self) -> dict:
-        return {"log_alpha": self.log_alpha.detach().clone()}
-
-    def load_extra_state(self, state: dict) -> None:
-        with torch.no_grad():
-            self.log_alpha.copy_(state["log_alpha"])
