@@ -26,6 +26,14 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from firmware_bridge.clock import Clock, SystemClock
 
 UDP_MAX = 65535
+
+
+def free_udp_port(host: str = "127.0.0.1") -> int:
+    """A UDP port that is free on host right now (for a SITL and its companion on loopback)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind((host, 0))
+        return s.getsockname()[1]
+
 _RCVBUF = 4 * 1024 * 1024
 
 

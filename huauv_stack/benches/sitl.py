@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import os
 import signal
-import socket
 import statistics
 import subprocess
 import sys
@@ -26,20 +25,17 @@ from pathlib import Path
 
 import numpy as np
 
+from firmware_bridge.link import free_udp_port
+
 ROOT = Path(__file__).resolve().parents[2]
 
-
-def _port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 class _Sitl:
     def __init__(self, speedup: str, *extra: str):
         from firmware_bridge.companion import VehicleLink
 
-        self.port = _port()
+        self.port = free_udp_port()
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "huauv_stack.cli", "sitl", "--mavlink", f"udpin:127.0.0.1:{self.port}",
              "--speedup", speedup, "--quiet", *extra], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)

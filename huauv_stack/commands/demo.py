@@ -13,7 +13,6 @@ import json
 import math
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -33,11 +32,6 @@ def add_parser(sub) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=run)
 
-
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _default_policy() -> str:
@@ -74,7 +68,9 @@ def run(args) -> int:
     policy = args.policy or _default_policy()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    port = _free_port()
+    from firmware_bridge.link import free_udp_port  # pymavlink: only when the demo runs
+
+    port = free_udp_port()
     py = [sys.executable, "-m", "huauv_stack.cli"]
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     print(f"huauv demo: {policy} flies {sc.name} air-to-water and back, through MAVLink.\n"
