@@ -86,6 +86,8 @@ class Simulator:
         self._grid = medium.hull_grid(self.p)
         self._rotor_pos_b = np.array(self.p.rotor_positions_m()).T  # (3, 4)
         self._kf_air = self.p.thrust_coeff_air_nps2
+        # full-submersion added mass (surge, sway, heave) and inertia: the free joint's armature
+        self._added_armature = np.array([*self.p.added_mass_kg, *self.p.added_inertia_kgm2])
         self._rot = np.zeros(9)
         self._controller: Controller | None = None
         self._frozen: np.ndarray | None = None
@@ -248,8 +250,7 @@ class Simulator:
         self.buoyancy_n = fb
         d.xfrc_applied[self.body_id, 0:3] = fb + fd
         d.xfrc_applied[self.body_id, 3:6] = tb + td
-        self.m.dof_armature[0:3] = frac * np.asarray(p.added_mass_kg)
-        self.m.dof_armature[3:6] = frac * np.asarray(p.added_inertia_kgm2)
+        self.m.dof_armature[:] = frac * self._added_armature
 
     # -- the C kernel (sim.fast): the same ticks as _tick ---------------------------------
     def _fast_pack(self) -> np.ndarray:
