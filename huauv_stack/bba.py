@@ -44,6 +44,14 @@ class BbaParams:
     align_deg: float = 25.0  # go forward only when the heading error is below this
     over_target_m: float = 0.25  # horizontal distance that counts as "above the target"
     surface_margin_m: float = 0.4  # climb this far above the surface before flying on
+    # glide (off in the paper's BBA): vertical decisions from the observation alone, without
+    # the altitude, so that a learner that sees only the observation can imitate them. Far
+    # below the target (dz > climb_first_m): climb vertically first. Else fly a straight
+    # glide to `above_target_m` over a target lower than that (to the target itself when it
+    # is higher) and, once over the target, go straight down or up to it.
+    glide: bool = False
+    climb_first_m: float = 1.0
+    above_target_m: float = 1.3
 
 
 class BBA:
@@ -72,7 +80,9 @@ class BBA:
 
         vertical = float(np.clip(p.vertical_gain * dz, -ob.MAX_VERTICAL_MPS, ob.MAX_VERTICAL_MPS))
         move_horizontally = True
-        if crossing and alt < 0.0:
+        if p.glide:
+            vertical, move_horizontally = self._glide(dz, horiz)
+        elif crossing and alt < 0.0:
             # in water, target in air: climb out vertically first
             vertical = ob.MAX_VERTICAL_MPS
             move_horizontally = False
@@ -91,6 +101,16 @@ class BBA:
             self.following = 0
         cmd = ob.VelocityCommand(forward_mps=forward, vertical_mps=vertical, yaw_change_rad=yaw_change)
         return ob.unscale_command(cmd).astype(np.float32)
+
+    def _glide(self, dz: float, horiz: float) -> tuple[float, bool]:
+        """(vertical speed in m/s, whether to move horizontally) of the glide variant."""
+        p, vmax = self.p, ob.MAX_VERTICAL_MPS
+        if dz > p.climb_first_m:
+            return vmax, False
+        if horiz <= p.over_target_m:
+            return float(np.clip(p.vertical_gain * dz, -vmax, vmax)), False
+        aim = dz + p.above_target_m if dz < -p.above_target_m else dz
+        return float(np.clip(aim * ob.MAX_FORWARD_MPS / (horiz - p.over_target_m), -vmax, vmax)), True
 
     def _horizontal(self, r: np.ndarray, ang: np.ndarray, heading_err: float, horiz: float):
         """Steer for the goal; when its corridor is blocked, follow the contour: take the free

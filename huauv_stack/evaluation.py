@@ -45,8 +45,11 @@ class _ContextPolicy:
         return self.policy.act(obs, context) if self.wants_context else self.policy.act(obs)
 
 
+BBA_SPECS = ("bba", "bba-glide")  # the paper's BBA, and its gliding variant (the demonstrator)
+
+
 def resolve_policy_path(spec: str) -> Path | None:
-    if spec == "bba":
+    if spec in BBA_SPECS:
         return None
     if spec.startswith("bundled:"):
         name = spec.split(":", 1)[1]
@@ -62,11 +65,11 @@ def resolve_policy_path(spec: str) -> Path | None:
 
 
 def load_any_policy(spec: str) -> _ContextPolicy:
-    from huauv_stack.bba import BBA
+    from huauv_stack.bba import BBA, BbaParams
 
     path = resolve_policy_path(spec)
     if path is None:
-        return _ContextPolicy(BBA(), wants_context=True)
+        return _ContextPolicy(BBA(BbaParams(glide=spec == "bba-glide")), wants_context=True)
     if path.suffix == ".onnx":
         from huauv_stack.onnx_policy import OnnxPolicy  # companion-side runtime
 

@@ -51,6 +51,8 @@ class OffPolicyAgent:
         self.n_updates = 0  # gradient steps taken
         self.nets: dict[str, torch.nn.Module] = {}
         self.optims: dict[str, torch.optim.Optimizer] = {}
+        self.demo = None  # labelled buffer (act = the demonstrator's action), see agents.imitation
+        self.bc_weight, self.q_weight = 0.0, 1.0
         self.build()
 
     # -- to be written by each algorithm ---------------------------------------------------
@@ -154,6 +156,37 @@ class OffPolicyAgent:
             logs = self.train_step(self.sample(buffer), (global_step // every) * n + j, global_step)
             self.n_updates += 1
         return logs
+
+    # -- behaviour cloning (agents.imitation) ----------------------------------------------
+    def use_demonstrations(self, demo, bc_weight: float, q_weight: float) -> None:
+        self.demo, self.bc_weight, self.q_weight = demo, float(bc_weight), float(q_weight)
+
+    def actor_mean(self, obs: torch.Tensor) -> torch.Tensor:
+        """The deterministic action per position (a stochastic actor's tanh(mean))."""
+        out = self.actor(obs)
+        return torch.tanh(out[0]) if isinstance(out, tuple) else out
+
+    def bc_loss(self) -> torch.Tensor:
+        """Mean squared action error of the actor on a batch of the labelled buffer."""
+        b = self.sample(self.demo)
+        err = ((self.actor_mean(b["obs"]) - b["act"]) ** 2).sum(-1, keepdim=True)
+        return (b["w"] * err).sum() if "w" in b else err.mean()
+
+    def actor_objective(self, rl_loss: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
+        """The actor loss to minimise: the algorithm's own, or with a labelled buffer and
+        bc_weight > 0, TD3+BC's q_weight * rl_loss / mean|Q| + bc_weight * BC loss."""
+        if self.demo is None or self.bc_weight <= 0.0:
+            return rl_loss
+        scale = self.q_weight / q.detach().abs().mean().clamp_min(1e-6)
+        return scale * rl_loss + self.bc_weight * self.bc_loss()
+
+    def bc_step(self) -> float:
+        """One actor-only behaviour-cloning step (the pretraining before the RL phase)."""
+        loss = self.bc_loss()
+        self.actor_opt.zero_grad(set_to_none=True)
+        loss.backward()
+        self.actor_opt.step()
+        return float(loss.item())
 
     # -- state -----------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:

@@ -94,7 +94,7 @@ class Agent(EntropyTuning, OffPolicyAgent):
             self.q2.requires_grad_(False)
             a, logp, _ = self.actor.sample(obs, self.gen)
             q = torch.min(self.q1(obs, a), self.q2(obs, a))
-            actor_loss = (w * (alpha * logp - q)).sum()
+            actor_loss = self.actor_objective((w * (alpha * logp - q)).sum(), q)
             self.actor_opt.zero_grad(set_to_none=True)
             actor_loss.backward()
             self.actor_opt.step()

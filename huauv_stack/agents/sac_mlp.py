@@ -81,7 +81,7 @@ class Agent(EntropyTuning, OffPolicyAgent):
             q.requires_grad_(False)
         a, logp, _ = self.actor.sample(obs, self.gen)
         q_pi = torch.stack([q(obs, a) for q in self.qs]).min(0).values
-        actor_loss = (alpha * logp - q_pi).mean()
+        actor_loss = self.actor_objective((alpha * logp - q_pi).mean(), q_pi)
         self.actor_opt.zero_grad(set_to_none=True)
         actor_loss.backward()
         self.actor_opt.step()

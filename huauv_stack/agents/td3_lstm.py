@@ -100,7 +100,8 @@ class Agent(OffPolicyAgent):
         # delayed actor update and soft target updates, every policy_freq(t) steps
         if clock % self.period(global_step) == 0:
             self.q1.requires_grad_(False)  # the actor's gradient flows through Q1, not into it
-            actor_loss = -(w * self.q1(obs, self.actor(obs))).sum()
+            q = self.q1(obs, self.actor(obs))
+            actor_loss = self.actor_objective(-(w * q).sum(), q)
             self.actor_opt.zero_grad(set_to_none=True)
             actor_loss.backward()
             self.actor_opt.step()

@@ -10,6 +10,7 @@ A run folder holds:
   checkpoint.pt   written atomically every `checkpoint_every` episodes and at the end:
                   networks, optimisers, replay buffer, RNG states, episode and step counters
   policy.npz      the current actor as a numpy policy (huauv_stack.agents.load_policy)
+  policies/       the actor at every checkpoint, episode_NNNNN.npz (to select one by evaluation)
 
 Episode e is reset with seed derived from (seed, e), and every RNG the learner draws from is in
 the checkpoint, so a resumed run repeats exactly what the uninterrupted run would have done.
@@ -39,11 +40,13 @@ from huauv_stack.agents.common import (
     package_versions,
     torch_load,
 )
+from huauv_stack.agents.imitation import ImitationConfig, make_demonstrator, nav_context, noisy
 from huauv_stack.agents.policy import POLICY_FILE
 
 CHECKPOINT = "checkpoint.pt"
 CONFIG = "config.json"
 PROGRESS = "progress.csv"
+SNAPSHOTS = "policies"  # policies/episode_NNNNN.npz: the policy at each checkpoint
 CKPT_FORMAT = "huauv-checkpoint/1"
 WINDOW = 100  # episodes in the rolling success rate and mean reward
 CSV_FIELDS = (
@@ -71,39 +74,59 @@ class RunSpec:
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     config: dict[str, Any] = field(default_factory=dict)
     checkpoint_every: int = 50
-    demos: int = 0  # BBA episodes whose transitions prefill the replay buffer before training
+    demos: int = 0  # demonstrator episodes whose transitions prefill the replay buffer before training
+    imitation: dict[str, Any] = field(default_factory=dict)  # agents.imitation.ImitationConfig overrides
 
     def key(self) -> dict[str, Any]:
         """The fields that define the learning run (checkpoint_every may change on resume)."""
-        return json.loads(json.dumps({
+        key = {
             "algo": self.algo, "seed": self.seed, "episodes": self.episodes,
             "env_id": self.env_id, "env_kwargs": self.env_kwargs, "config": self.config,
             "demos": self.demos,
-        }))
+        }
+        if self.imitation:  # absent from runs that use none (and from runs saved before it existed)
+            key["imitation"] = self.imitation
+        return json.loads(json.dumps(key))
 
 
 DEMO_EPISODE_BASE = 1_000_000_000  # episode ids (and seed indices) of demonstration episodes
 
 
-def prefill_with_bba(env, buffer: ReplayBuffer, episodes: int, seed: int) -> int:
-    """Roll out the behaviour-based navigator in the training env and store its transitions
-    (off-policy learning from demonstrations). Returns the env steps taken."""
-    from huauv_stack.bba import BBA, NavContext
-
-    bba, steps = BBA(), 0
+def prefill_with_demonstrations(env, buffer: ReplayBuffer, episodes: int, seed: int,
+                                imitation: ImitationConfig | None = None,
+                                labelled: ReplayBuffer | None = None) -> int:
+    """Roll out the demonstrator in the training env; store the executed transitions in
+    `buffer` (off-policy learning from demonstrations) and, when given, the same states with
+    the demonstrator's noise-free action in `labelled`. Returns the env steps taken."""
+    imitation = imitation or ImitationConfig()
+    expert, steps = make_demonstrator(imitation.demonstrator), 0
+    noise_rng = np.random.default_rng([int(seed), DEMO_EPISODE_BASE])
     for i in range(episodes):
-        obs, info = env.reset(seed=episode_seed(seed, DEMO_EPISODE_BASE + i))
-        bba.reset()
-        water_z = env.unwrapped.scenario.tank.water_z
+        ep = DEMO_EPISODE_BASE + i
+        obs, info = env.reset(seed=episode_seed(seed, ep))
+        expert.reset()
         t, terminated, truncated = 0, False, False
         while not (terminated or truncated):
-            ctx = NavContext(info["range_sensor"], float(info["position_m"][2] - water_z))
-            action = bba.act(obs, ctx)
+            label = expert.act(obs, nav_context(env, info))
+            action = noisy(label, imitation.action_noise, noise_rng)
             next_obs, reward, terminated, truncated, info = env.step(action)
-            buffer.add(obs, action, reward, next_obs, terminated, DEMO_EPISODE_BASE + i, t)
+            buffer.add(obs, action, reward, next_obs, terminated, ep, t)
+            if labelled is not None:
+                labelled.add(obs, label, reward, next_obs, terminated, ep, t)
             obs, t = next_obs, t + 1
         steps += t
     return steps
+
+
+def pretrain_actor(agent, steps: int, progress: bool) -> float:
+    """Behaviour cloning on the labelled buffer: `steps` actor-only gradient steps; returns
+    the mean loss of the last 100."""
+    from tqdm import tqdm
+
+    recent: deque[float] = deque(maxlen=100)
+    for _ in tqdm(range(steps), desc="behaviour cloning", unit="step", disable=not progress, dynamic_ncols=True):
+        recent.append(agent.bc_step())
+    return float(np.mean(recent)) if recent else float("nan")
 
 
 def _episode_limit(env) -> int:
@@ -137,6 +160,9 @@ def train(
 
     cfg = config_from_dict(mod.Config, spec.config, source=f"{spec.algo} config")
     spec.config = config_to_dict(cfg)
+    imit = config_from_dict(ImitationConfig, spec.imitation, source="imitation config")
+    if spec.imitation:
+        spec.imitation = config_to_dict(imit)
     if make_env is None:
         import gymnasium as gym
 
@@ -150,7 +176,8 @@ def train(
         saved = read_spec(out)
         if not resume:
             raise RunError(f"{out}: already holds a run (pass --resume to continue it, or choose another --out)")
-        diffs = [k for k, v in spec.key().items() if saved.get(k, 0 if k == "demos" else None) != v]
+        defaults = {"demos": 0, "imitation": {}}
+        diffs = [k for k, v in {**defaults, **spec.key()}.items() if saved.get(k, defaults.get(k)) != v]
         if diffs:
             raise RunError(f"{out}: --resume with different {', '.join(diffs)} than the saved run")
     elif resume and ckpt_path.exists():
@@ -164,6 +191,11 @@ def train(
     agent = mod.Agent(obs_dim, act_dim, cfg, max_steps=max_steps, seed=spec.seed,
                       obs_low=env.observation_space.low, obs_high=env.observation_space.high)
     buffer = ReplayBuffer(cfg.buffer_size, obs_dim, act_dim)
+    labelled = ReplayBuffer(cfg.buffer_size, obs_dim, act_dim) if imit.labelled else None
+    if labelled is not None:
+        agent.use_demonstrations(labelled, imit.bc_weight, imit.q_weight)
+    expert = make_demonstrator(imit.demonstrator) if imit.dagger else None
+    bc_loss = None
     recent_success: deque[float] = deque(maxlen=WINDOW)
     recent_reward: deque[float] = deque(maxlen=WINDOW)
     start_episode, global_step, wall_before = 0, 0, 0.0
@@ -174,6 +206,8 @@ def train(
             raise RunError(f"{ckpt_path}: not a training checkpoint")
         agent.load_state_dict(ck["agent"])
         buffer.load_state_dict(ck["buffer"])
+        if labelled is not None:
+            labelled.load_state_dict(ck["labelled"])
         start_episode, global_step = int(ck["episode"]), int(ck["global_step"])
         recent_success.extend(ck["recent_success"])
         recent_reward.extend(ck["recent_reward"])
@@ -192,7 +226,11 @@ def train(
                 "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
         atomic_write_json(out / CONFIG, meta)
         if spec.demos:
-            prefill_with_bba(env, buffer, spec.demos, spec.seed)
+            prefill_with_demonstrations(env, buffer, spec.demos, spec.seed, imit, labelled)
+        if imit.bc_steps:
+            if labelled is None or len(labelled) == 0:
+                raise RunError(f"{out}: imitation bc_steps = {imit.bc_steps} needs demonstrations (--demos N)")
+            bc_loss = pretrain_actor(agent, imit.bc_steps, progress)
 
     run_meta = {"algo": spec.algo, "seed": spec.seed, "env_id": spec.env_id, "env_kwargs": spec.env_kwargs}
 
@@ -220,9 +258,13 @@ def train(
         atomic_torch_save({
             "format": CKPT_FORMAT, "episode": episode, "global_step": global_step, "wall_s": wall_s,
             "agent": agent.state_dict(), "buffer": buffer.state_dict(),
+            **({"labelled": labelled.state_dict()} if labelled is not None else {}),
             "recent_success": list(recent_success), "recent_reward": list(recent_reward),
         }, ckpt_path)
-        agent.export_policy(out / POLICY_FILE, {**run_meta, "episode": episode, "global_step": global_step})
+        meta = {**run_meta, "episode": episode, "global_step": global_step}
+        agent.export_policy(out / POLICY_FILE, meta)
+        # every checkpoint's policy is kept, so that one can be chosen by evaluation afterwards
+        agent.export_policy(out / SNAPSHOTS / f"episode_{episode:05d}.npz", meta)
 
     from tqdm import tqdm
 
@@ -234,13 +276,18 @@ def train(
         for episode in range(start_episode, spec.episodes):
             obs, info = env.reset(seed=episode_seed(spec.seed, episode))
             agent.reset_episode()
+            if expert is not None:
+                expert.reset()
             t_ep = time.perf_counter()
             ep_reward, goals, t = 0.0, 0, 0
             terminated = truncated = False
             while not (terminated or truncated):
                 action = agent.act(obs, global_step, explore=True)
+                label = expert.act(obs, nav_context(env, info)) if expert is not None else None
                 next_obs, reward, terminated, truncated, info = env.step(action)
                 buffer.add(obs, action, reward, next_obs, terminated, episode, t)
+                if label is not None:
+                    labelled.add(obs, label, reward, next_obs, terminated, episode, t)
                 if "goals_reached" in info:
                     goals = int(info["goals_reached"])
                 elif info.get("is_success") or info.get("arrived"):
@@ -292,4 +339,5 @@ def train(
         "reward_mean": float(np.mean(recent_reward)) if recent_reward else 0.0,
         "wall_s": wall_before + time.perf_counter() - t_start,
         "resumed_from": start_episode if resumed else None,
+        "bc_pretrain_loss": bc_loss,
     }

@@ -9,7 +9,7 @@ from pathlib import Path
 
 def add_parser(sub) -> None:
     p = sub.add_parser("eval", help="evaluate a policy over N trials (the paper's protocol)")
-    p.add_argument("--policy", default="bba", help="bba, bundled:NAME or a path (run dir, .pt or .onnx)")
+    p.add_argument("--policy", default="bba", help="bba, bba-glide, bundled:NAME or a path (run dir, .pt or .onnx)")
     p.add_argument("--scenario", default="env1", help="scenario name or TOML path")
     p.add_argument("--task", default="air-water", choices=["air-water", "water-air"])
     p.add_argument("--trials", type=int, default=100)
@@ -53,8 +53,8 @@ def _table(args, ev) -> int:
     for scenario in ("env1", "env2"):
         for task in ("air-water", "water-air"):
             for name in [p.strip() for p in args.policies.split(",") if p.strip()]:
-                spec = name if name == "bba" else f"bundled:{name}"
-                if spec != "bba" and not (ev.BUNDLED_DIR / name).exists():
+                spec = name if name in ev.BBA_SPECS else f"bundled:{name}"
+                if spec not in ev.BBA_SPECS and not (ev.BUNDLED_DIR / name).exists():
                     print(f"# skipping {spec}: not bundled yet")
                     continue
                 f = out / f"{scenario}_{task}_{name}.json"

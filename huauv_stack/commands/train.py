@@ -5,8 +5,10 @@
     huauv train --algo sac-lstm --out runs/sac --seeds 0,1,2 [--ray]
 
 --config FILE (TOML or JSON) overrides the algorithm's hyperparameters (top-level keys or an
-[agent] table) and the env's options ([env] table: reward, wind, goal_max_distance_m,
-max_steps, randomize_scenarios, ...). The run folder's config.json records all of it.
+[agent] table), the env's options ([env] table: reward, wind, goal_max_distance_m,
+max_steps, randomize_scenarios, ...) and learning from the demonstrator ([imitation] table:
+demonstrator, action_noise, bc_steps, bc_weight, q_weight, dagger; see
+huauv_stack/agents/imitation.py). The run folder's config.json records all of it.
 """
 
 from __future__ import annotations
@@ -38,14 +40,14 @@ def add_parser(sub) -> None:
     p.add_argument("--checkpoint-every", type=int,
                    help=f"episodes between checkpoints (default {DEFAULT_CHECKPOINT_EVERY})")
     p.add_argument("--config", help="TOML or JSON file of hyperparameter and env overrides")
-    p.add_argument("--demos", type=int, help="BBA episodes to prefill the replay buffer with (default 0)")
+    p.add_argument("--demos", type=int, help="demonstrator (BBA) episodes to prefill the replay buffer (default 0)")
     p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-tensorboard", action="store_true", help="no TensorBoard event files")
     p.set_defaults(func=run)
 
 
-def _read_config_file(path: str) -> tuple[dict, dict]:
+def _read_config_file(path: str) -> tuple[dict, dict, dict]:
     p = Path(path)
     if not p.is_file():
         raise UserError(f"--config {path}: no such file")
@@ -62,12 +64,26 @@ def _read_config_file(path: str) -> tuple[dict, dict]:
         raise UserError(f"--config {path}: must hold a table of keys")
     env = data.pop("env", {})
     agent = data.pop("agent", {})
-    if not isinstance(env, dict) or not isinstance(agent, dict):
-        raise UserError(f"--config {path}: [env] and [agent] must be tables")
+    imitation = data.pop("imitation", {})
+    if not all(isinstance(t, dict) for t in (env, agent, imitation)):
+        raise UserError(f"--config {path}: [env], [agent] and [imitation] must be tables")
     dup = set(agent) & set(data)
     if dup:
         raise UserError(f"--config {path}: {', '.join(sorted(dup))} given both at top level and in [agent]")
-    return {**data, **agent}, env
+    return {**data, **agent}, env, imitation
+
+
+def _imitation(values: dict, source: str) -> dict:
+    """The [imitation] table, checked and completed with its defaults ({} when not given)."""
+    from huauv_stack.agents.common import config_from_dict, config_to_dict
+    from huauv_stack.agents.imitation import ImitationConfig
+
+    if not values:
+        return {}
+    try:
+        return config_to_dict(config_from_dict(ImitationConfig, values, f"{source} [imitation]"))
+    except ValueError as err:
+        raise UserError(str(err)) from None
 
 
 def _check_env_kwargs(kwargs: dict, source: str) -> None:
@@ -96,7 +112,7 @@ def build_spec(args):
     _positive("--checkpoint-every", args.checkpoint_every)
     _positive("--threads", args.threads)
     out = Path(args.out)
-    agent_over, env_over = _read_config_file(args.config) if args.config else ({}, {})
+    agent_over, env_over, imit_over = _read_config_file(args.config) if args.config else ({}, {}, {})
 
     if args.resume and (out / CONFIG).exists():
         saved = read_spec(out)
@@ -116,13 +132,15 @@ def build_spec(args):
                 cfg = config_to_dict(config_from_dict(algo_module(saved["algo"]).Config, agent_over, args.config))
             except ValueError as err:
                 raise UserError(str(err)) from None
-            if json.loads(json.dumps(cfg)) != saved["config"] or {**env_kwargs, **env_over} != env_kwargs:
+            imit = json.loads(json.dumps(_imitation(imit_over, args.config)))
+            if (json.loads(json.dumps(cfg)) != saved["config"] or {**env_kwargs, **env_over} != env_kwargs
+                    or imit != saved.get("imitation", {})):
                 raise UserError(f"--resume: --config {args.config} differs from the saved run's config "
                                 f"in {out / CONFIG}")
         every = args.checkpoint_every or saved.get("checkpoint_every", DEFAULT_CHECKPOINT_EVERY)
         return RunSpec(algo=saved["algo"], seed=saved["seed"], episodes=saved["episodes"], env_id=saved["env_id"],
                        env_kwargs=env_kwargs, config=saved["config"], checkpoint_every=every,
-                       demos=saved.get("demos", 0))
+                       demos=saved.get("demos", 0), imitation=saved.get("imitation", {}))
 
     if args.algo is None:
         raise UserError("--algo is required for a new run (or pass --resume with the --out of an existing one)")
@@ -142,10 +160,13 @@ def build_spec(args):
         raise UserError(f"{args.config}: env mode must be 'train' for training")
     if args.demos is not None and args.demos < 0:
         raise UserError(f"--demos must be >= 0, got {args.demos}")
+    imitation = _imitation(imit_over, args.config or "config")
+    if imitation.get("bc_steps", 0) and not args.demos:
+        raise UserError(f"{args.config} [imitation]: bc_steps = {imitation['bc_steps']} needs --demos N (N >= 1)")
     return RunSpec(algo=args.algo, seed=0 if args.seed is None else args.seed,
                    episodes=args.episodes or DEFAULT_EPISODES, env_kwargs=env_kwargs,
                    config=config_to_dict(cfg), checkpoint_every=args.checkpoint_every or DEFAULT_CHECKPOINT_EVERY,
-                   demos=args.demos or 0)
+                   demos=args.demos or 0, imitation=imitation)
 
 
 def _train_one(spec, out: str, resume: bool, progress: bool, tensorboard: bool, threads: int, argv) -> dict:

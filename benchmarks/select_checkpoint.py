@@ -1,0 +1,103 @@
+"""Choose a training run's policy by evaluation in env1 (the training scenario), and optionally
+install it as a bundled policy.
+
+    .venv/bin/python benchmarks/select_checkpoint.py RUN [RUN ...] [--trials 30] [--install NAME]
+
+Every snapshot RUN/policies/episode_NNNNN.npz (one per checkpoint, see huauv train) runs
+--trials trials of env1 air-water and env1 water-air with the EKF in the loop. The trials use
+evaluation seed --seed (default 1), not Table I's seed 0, so the choice is not made on the
+trials that are reported. env2 is never looked at. The best snapshot has the most successes
+over both tasks; ties go to the shorter mean mission time, then to the later snapshot.
+
+--install NAME copies the chosen snapshot to huauv_stack/bundled/NAME/policy.npz with the
+run's config.json (run_config.json), progress.csv, the training COMMAND and its config file
+(train.toml), and SELECTION.md: this command and the table it printed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from huauv_stack.evaluation import run_row  # noqa: E402
+
+BUNDLED = ROOT / "huauv_stack" / "bundled"
+TASKS = ("air-water", "water-air")
+
+
+def evaluate(policy: Path, trials: int, seed: int, workers: int) -> dict:
+    rows = {t: run_row(str(policy), "env1", t, trials=trials, seed=seed, localization="ekf", workers=workers,
+                       progress=False)[0] for t in TASKS}
+    succ = sum(r["successes"] for r in rows.values())
+    times = [r["t_air_mean"] + r["t_water_mean"] for r in rows.values() if r["successes"]]
+    return {"policy": str(policy.relative_to(ROOT) if policy.is_relative_to(ROOT) else policy),
+            "successes": succ, **{f"{t}": rows[t]["successes"] for t in TASKS},
+            "aw_time_s": round(rows["air-water"]["t_air_mean"] + rows["air-water"]["t_water_mean"], 2)
+            if rows["air-water"]["successes"] else None,
+            "mean_time_s": round(sum(times) / len(times), 2) if times else None}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("runs", nargs="+", type=Path, help="training run folders")
+    ap.add_argument("--trials", type=int, default=30, help="trials per task and snapshot (default 30)")
+    ap.add_argument("--seed", type=int, default=1, help="evaluation seed (default 1; Table I uses 0)")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--last", type=int, default=0, help="only the last N snapshots of each run (default all)")
+    ap.add_argument("--install", metavar="NAME", help="install the best as huauv_stack/bundled/NAME")
+    args = ap.parse_args()
+    results = []
+    for run in args.runs:
+        snaps = sorted((run / "policies").glob("episode_*.npz"))
+        if not snaps:
+            ap.error(f"{run}: no policies/episode_*.npz snapshots (is it a huauv train run folder?)")
+        for snap in snaps[-args.last:] if args.last else snaps:
+            r = evaluate(snap.resolve(), args.trials, args.seed, args.workers)
+            r["run"] = str(run)
+            results.append(r)
+            print(json.dumps(r), flush=True)
+    best = max(results, key=lambda r: (r["successes"], -(r["mean_time_s"] or 1e9), r["policy"]))
+    header = f"{'snapshot':60s} {'A-W':>4s} {'W-A':>4s} {'A-W time (s)':>13s}"
+    lines = [header, "-" * len(header)]
+    for r in results:
+        mark = "  <- chosen" if r is best else ""
+        lines.append(f"{r['policy']:60s} {r['air-water']:4d} {r['water-air']:4d} {str(r['aw_time_s']):>13s}{mark}")
+    table = "\n".join(lines)
+    print(table)
+    if args.install:
+        install(best, Path(best["run"]), args, table)
+    return 0
+
+
+def install(best: dict, run: Path, args, table: str) -> None:
+    dest = BUNDLED / args.install
+    dest.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(ROOT / best["policy"], dest / "policy.npz")
+    shutil.copyfile(run / "config.json", dest / "run_config.json")
+    shutil.copyfile(run / "progress.csv", dest / "progress.csv")
+    meta = json.loads((run / "config.json").read_text())
+    argv = meta.get("argv") or []
+    if argv:
+        argv = ["huauv", *argv[1:]]
+        if "--config" in argv:
+            i = argv.index("--config") + 1
+            shutil.copyfile(ROOT / argv[i] if not Path(argv[i]).is_absolute() else argv[i], dest / "train.toml")
+            argv[i] = f"huauv_stack/bundled/{args.install}/train.toml"
+        (dest / "COMMAND").write_text(" ".join(argv) + "\n")
+    cmd = " ".join(["python benchmarks/select_checkpoint.py", *map(str, args.runs), "--trials", str(args.trials),
+                    "--seed", str(args.seed), *(["--last", str(args.last)] if args.last else []),
+                    "--install", args.install])
+    (dest / "SELECTION.md").write_text(
+        f"# How this policy was chosen\n\n```sh\n{cmd}\n```\n\nenv1 only, evaluation seed {args.seed} "
+        f"(Table I uses seed 0), {args.trials} trials per task, EKF in the loop:\n\n```\n{table}\n```\n")
+    print(f"installed {best['policy']} as bundled:{args.install} ({dest})")
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

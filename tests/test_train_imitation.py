@@ -1,0 +1,107 @@
+"""The [imitation] table of `huauv train --config`: noisy demonstrations with noise-free labels,
+behaviour cloning before RL, the TD3+BC actor term, DAgger labels; on the real env and agents."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from huauv_stack.agents import algo_module
+from huauv_stack.agents.common import ReplayBuffer, torch_load
+from huauv_stack.agents.imitation import ImitationConfig, make_demonstrator, nav_context
+from huauv_stack.agents.trainer import DEMO_EPISODE_BASE, episode_seed, prefill_with_demonstrations
+from huauv_stack.cli import main
+from sim.env import NavEnv
+
+torch.set_num_threads(1)
+
+TINY = """
+start_steps = 0
+batch_size = 16
+buffer_size = 5000
+[env]
+max_steps = 12
+[imitation]
+demonstrator = "bba-glide"
+action_noise = 0.3
+bc_steps = 5
+bc_weight = 1.0
+dagger = true
+"""
+
+
+def _write(tmp_path, text=TINY):
+    cfg = tmp_path / "imit.toml"
+    cfg.write_text(text)
+    return str(cfg)
+
+
+def test_noisy_demonstrations_keep_the_noise_free_labels():
+    env = NavEnv(mode="train", max_steps=15)
+    executed, labelled = ReplayBuffer(100, 26, 3), ReplayBuffer(100, 26, 3)
+    steps = prefill_with_demonstrations(env, executed, 2, seed=3, imitation=ImitationConfig(action_noise=0.3),
+                                        labelled=labelled)
+    n = len(executed)
+    assert steps == n == len(labelled) and n >= 2
+    assert np.array_equal(executed.obs[:n], labelled.obs[:n])  # the same states
+    # the executed actions carry noise of about the std asked for; the labels are the BBA's own
+    diff = executed.act[:n] - labelled.act[:n]
+    assert 0.1 < float(np.std(diff)) < 0.4
+    bba = make_demonstrator("bba")
+    bba.reset()
+    first = labelled.episode[:n] == DEMO_EPISODE_BASE
+    env2 = NavEnv(mode="train", max_steps=15)
+    obs, info = env2.reset(seed=episode_seed(3, DEMO_EPISODE_BASE))
+    assert np.allclose(bba.act(obs, nav_context(env2, info)), labelled.act[:n][first][0])
+
+
+@pytest.mark.parametrize("algo", ["td3-lstm", "sac-mlp"])
+def test_behaviour_cloning_fits_the_demonstrator(algo):
+    """BC steps on labelled BBA data bring the actor's action error well below its start."""
+    env = NavEnv(mode="train", max_steps=60)
+    mod = algo_module(algo)
+    cfg = mod.Config(batch_size=64, buffer_size=5000, lr=1e-3)
+    agent = mod.Agent(26, 3, cfg, max_steps=1000, seed=0, obs_low=env.observation_space.low,
+                      obs_high=env.observation_space.high)
+    executed, labelled = ReplayBuffer(5000, 26, 3), ReplayBuffer(5000, 26, 3)
+    prefill_with_demonstrations(env, executed, 6, seed=0, labelled=labelled)
+    agent.use_demonstrations(labelled, bc_weight=1.0, q_weight=2.5)
+    with torch.no_grad():
+        before = float(np.mean([agent.bc_loss().item() for _ in range(5)]))
+    for _ in range(300):
+        agent.bc_step()
+    with torch.no_grad():
+        after = float(np.mean([agent.bc_loss().item() for _ in range(5)]))
+    assert after < 0.35 * before, (before, after)
+
+
+def test_imitation_run_records_its_config_and_resumes(tmp_path):
+    out = tmp_path / "run"
+    cfg = _write(tmp_path)
+    args = ["train", "--algo", "td3-lstm", "--episodes", "2", "--out", str(out), "--config", cfg, "--demos", "2",
+            "--checkpoint-every", "1", "--no-progress", "--no-tensorboard"]
+    assert main(args) == 0
+    meta = json.loads((out / "config.json").read_text())
+    assert meta["imitation"]["demonstrator"] == "bba-glide" and meta["imitation"]["dagger"] is True
+    ck = torch_load(out / "checkpoint.pt")
+    lab = ck["labelled"]["episode"].numpy()
+    # demonstration labels, then DAgger labels for the learner's own two episodes
+    assert (lab >= DEMO_EPISODE_BASE).sum() >= 2 and set(lab[lab < DEMO_EPISODE_BASE].tolist()) == {0, 1}
+    assert (out / "policies" / "episode_00001.npz").is_file() and (out / "policies" / "episode_00002.npz").is_file()
+    # a different [imitation] table on resume is refused with the reason
+    other = _write(tmp_path, TINY.replace("bc_weight = 1.0", "bc_weight = 2.0"))
+    assert main(["train", "--out", str(out), "--resume", "--config", other, "--no-progress"]) == 2
+
+
+def test_bad_imitation_tables_are_one_line_errors(tmp_path, capsys):
+    out = str(tmp_path / "r")
+    cfg = _write(tmp_path, TINY.replace("dagger = true", "daggr = true"))
+    assert main(["train", "--algo", "sac-mlp", "--out", out, "--config", cfg, "--demos", "1"]) == 2
+    assert "daggr" in capsys.readouterr().err
+    cfg = _write(tmp_path, TINY.replace('"bba-glide"', '"astar"'))
+    assert main(["train", "--algo", "sac-mlp", "--out", out, "--config", cfg, "--demos", "1"]) == 2
+    assert "demonstrator" in capsys.readouterr().err
+    cfg = _write(tmp_path)
+    assert main(["train", "--algo", "sac-mlp", "--out", out, "--config", cfg]) == 2  # bc_steps without --demos
+    assert "--demos" in capsys.readouterr().err
