@@ -8,8 +8,9 @@ truth, whatever localization the observation uses.
 
 mode="eval": start and target from the scenario's task; the episode ends at arrival.
 mode="train": the start is one of the task starts (jittered), the goal is drawn in the
-scenario's goal box, and after an arrival a new goal is drawn and the episode goes on (as in
-the paper), until a collision or the step limit.
+scenario's goal box (or, with chance task_goal_fraction, is that task's own target), and after
+an arrival a new goal is drawn and the episode goes on (as in the paper), until a collision or
+the step limit.
 """
 
 from __future__ import annotations
@@ -44,8 +45,10 @@ class NavConfig:
     wind: bool = False  # per-episode OU wind in air (mean up to 1 m/s, gust std 0.3 m/s)
     sensor_noise: bool = True
     noise: str = "tank"  # noise profile of the nav sensors
-    randomize_scenarios: int = 0  # >0: train over this many procedural scenarios (never env2)
+    extra_scenarios: tuple[str, ...] = ()  # more scenarios (names or paths) to train in besides `scenario`
+    randomize_scenarios: int = 0  # >0: train over this many procedural scenarios too (never env2)
     goal_max_distance_m: float = 0.0  # >0: training goals within this distance (curricula, tiny tasks)
+    task_goal_fraction: float = 0.0  # training: chance that an episode's first goal is its task's target
     max_steps: int = ob.MAX_STEPS
     control_hz: float = 100.0
 
@@ -56,6 +59,8 @@ class NavEnv(gym.Env):
     def __init__(self, **kwargs):
         self.cfg = NavConfig(**kwargs)
         c = self.cfg
+        if not 0.0 <= c.task_goal_fraction <= 1.0:
+            raise ValueError(f"task_goal_fraction must be in [0, 1], got {c.task_goal_fraction}")
         if c.mode not in ("eval", "train"):
             raise ValueError(f"mode must be 'eval' or 'train', got {c.mode!r}")
         if c.reward not in REWARDS:
@@ -64,7 +69,10 @@ class NavEnv(gym.Env):
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(ob.ACT_DIM,), dtype=np.float32)
         base = load_scenario(c.scenario)
         base.task(c.task)  # fail early on an unknown task
-        self._scenarios: list[Scenario] = [base] + [
+        if isinstance(c.extra_scenarios, str):
+            raise ValueError(f"extra_scenarios must be a list of scenario names, got {c.extra_scenarios!r}")
+        extra = [load_scenario(name) for name in c.extra_scenarios]
+        self._scenarios: list[Scenario] = [base, *extra] + [
             generate_scenario(1000 + i) for i in range(c.randomize_scenarios)
         ]
         self._sims: dict[int, Simulator] = {}
@@ -132,6 +140,7 @@ class NavEnv(gym.Env):
             start = np.asarray(options["start"], float)
         elif c.mode == "train":
             name = ("air-water", "water-air")[int(rng.integers(2))]
+            task_goal = c.task_goal_fraction > 0.0 and rng.random() < c.task_goal_fraction
             base = np.asarray(self.scenario.task(name).start)
             start = base
             for _ in range(100):
@@ -144,6 +153,8 @@ class NavEnv(gym.Env):
         yaw = float(options.get("yaw_rad", rng.uniform(-math.pi, math.pi) if c.mode == "train" else 0.0))
         if "target" in options:
             self.target = np.asarray(options["target"], float)
+        elif c.mode == "train" and "start" not in options and task_goal:
+            self.target = np.asarray(self.scenario.task(name).target, float)
         elif c.mode == "train":
             self.target = self._random_goal(start)
         else:

@@ -128,3 +128,26 @@ def test_near_goals_are_drawn_in_the_shell_around_the_start():
         obs, info = env.reset(seed=s)
         d = np.linalg.norm(info["target_m"] - info["position_m"])
         assert 1.0 - 1e-9 <= d <= 1.2 + 1e-9
+
+
+def test_extra_scenarios_are_trained_in_too():
+    env = NavEnv(scenario="env1", mode="train", extra_scenarios=["env2"], max_steps=5)
+    seen = set()
+    for seed in range(12):
+        env.reset(seed=seed)
+        seen.add(env.scenario.name)
+    assert seen == {"env1", "env2"}
+    with pytest.raises(ValueError, match="extra_scenarios"):
+        NavEnv(extra_scenarios="env2")
+
+
+def test_task_goal_fraction_gives_the_task_targets():
+    env = NavEnv(scenario="env1", mode="train", task_goal_fraction=1.0, max_steps=5)
+    targets = {tuple(env.scenario.task(t).target) for t in ("air-water", "water-air")}
+    seen = set()
+    for seed in range(8):
+        env.reset(seed=seed)
+        seen.add(tuple(env.target))
+    assert seen == targets
+    with pytest.raises(ValueError, match="task_goal_fraction"):
+        NavEnv(task_goal_fraction=1.5)

@@ -105,3 +105,23 @@ def test_bad_imitation_tables_are_one_line_errors(tmp_path, capsys):
     cfg = _write(tmp_path)
     assert main(["train", "--algo", "sac-mlp", "--out", out, "--config", cfg]) == 2  # bc_steps without --demos
     assert "--demos" in capsys.readouterr().err
+
+
+def test_init_starts_from_another_runs_learner(tmp_path, capsys):
+    """--init: a run in env2 that starts from an env1 run's learner (Table II's "Both")."""
+    cfg = tmp_path / "plain.toml"
+    cfg.write_text("start_steps = 1000\nbatch_size = 16\nbuffer_size = 5000\n[env]\nmax_steps = 10\n")
+    a, b = tmp_path / "a", tmp_path / "b"
+    common = ["--algo", "sac-mlp", "--episodes", "1", "--config", str(cfg), "--no-progress", "--no-tensorboard"]
+    assert main(["train", *common, "--out", str(a), "--seed", "1"]) == 0
+    # no gradient step happens in b (start_steps > its steps): its policy is a's, not a fresh one
+    assert main(["train", *common, "--out", str(b), "--seed", "2", "--scenario", "env2", "--init", str(a)]) == 0
+    pa, pb = np.load(a / "policy.npz"), np.load(b / "policy.npz")
+    assert all(np.array_equal(pa[k], pb[k]) for k in pa.files if k.startswith("p/"))
+    assert json.loads((b / "config.json").read_text())["init"] == str(a)
+    # a missing source and a source of another algorithm are one-line errors
+    assert main(["train", *common, "--out", str(tmp_path / "c"), "--init", str(tmp_path / "nope")]) == 2
+    assert "--init" in capsys.readouterr().err
+    other = [*common[:1], "ddpg-mlp", *common[2:]]
+    assert main(["train", *other, "--out", str(tmp_path / "d"), "--init", str(a)]) == 2
+    assert "--init" in capsys.readouterr().err

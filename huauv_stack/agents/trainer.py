@@ -76,6 +76,7 @@ class RunSpec:
     checkpoint_every: int = 50
     demos: int = 0  # demonstrator episodes whose transitions prefill the replay buffer before training
     imitation: dict[str, Any] = field(default_factory=dict)  # agents.imitation.ImitationConfig overrides
+    init: str = ""  # a run folder (or its checkpoint.pt) whose learner state this run starts from
 
     def key(self) -> dict[str, Any]:
         """The fields that define the learning run (checkpoint_every may change on resume)."""
@@ -86,6 +87,8 @@ class RunSpec:
         }
         if self.imitation:  # absent from runs that use none (and from runs saved before it existed)
             key["imitation"] = self.imitation
+        if self.init:
+            key["init"] = self.init
         return json.loads(json.dumps(key))
 
 
@@ -127,6 +130,22 @@ def pretrain_actor(agent, steps: int, progress: bool) -> float:
     for _ in tqdm(range(steps), desc="behaviour cloning", unit="step", disable=not progress, dynamic_ncols=True):
         recent.append(agent.bc_step())
     return float(np.mean(recent)) if recent else float("nan")
+
+
+def init_learner(agent, source: str | os.PathLike) -> None:
+    """Start from another run's learner (networks, optimisers, RNGs): fine-tuning, e.g. the
+    paper's Table II models trained in env1 and then in env2. The replay buffer starts empty."""
+    path = Path(source)
+    path = path / CHECKPOINT if path.is_dir() else path
+    if not path.is_file():
+        raise RunError(f"--init {source}: no training checkpoint at {path}")
+    ck = torch_load(path)
+    if ck.get("format") != CKPT_FORMAT:
+        raise RunError(f"--init {source}: {path} is not a training checkpoint")
+    try:
+        agent.load_state_dict(ck["agent"])
+    except (ValueError, RuntimeError, KeyError) as err:
+        raise RunError(f"--init {source}: cannot start from it: {str(err).splitlines()[0]}") from None
 
 
 def _episode_limit(env) -> int:
@@ -176,7 +195,7 @@ def train(
         saved = read_spec(out)
         if not resume:
             raise RunError(f"{out}: already holds a run (pass --resume to continue it, or choose another --out)")
-        defaults = {"demos": 0, "imitation": {}}
+        defaults = {"demos": 0, "imitation": {}, "init": ""}
         diffs = [k for k, v in {**defaults, **spec.key()}.items() if saved.get(k, defaults.get(k)) != v]
         if diffs:
             raise RunError(f"{out}: --resume with different {', '.join(diffs)} than the saved run")
@@ -224,6 +243,8 @@ def train(
                 "episode_limit": limit, "obs_dim": obs_dim, "act_dim": act_dim,
                 **git_commit(), "versions": package_versions(), "argv": argv,
                 "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+        if spec.init:
+            init_learner(agent, spec.init)
         atomic_write_json(out / CONFIG, meta)
         if spec.demos:
             prefill_with_demonstrations(env, buffer, spec.demos, spec.seed, imit, labelled)

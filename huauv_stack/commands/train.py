@@ -41,6 +41,8 @@ def add_parser(sub) -> None:
                    help=f"episodes between checkpoints (default {DEFAULT_CHECKPOINT_EVERY})")
     p.add_argument("--config", help="TOML or JSON file of hyperparameter and env overrides")
     p.add_argument("--demos", type=int, help="demonstrator (BBA) episodes to prefill the replay buffer (default 0)")
+    p.add_argument("--init", metavar="RUN", help="start from another run's learner (its folder or checkpoint.pt): "
+                   "fine-tuning, e.g. in a second scenario")
     p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-tensorboard", action="store_true", help="no TensorBoard event files")
@@ -116,9 +118,10 @@ def build_spec(args):
 
     if args.resume and (out / CONFIG).exists():
         saved = read_spec(out)
-        given = {"algo": args.algo, "seed": args.seed, "episodes": args.episodes, "demos": args.demos}
+        given = {"algo": args.algo, "seed": args.seed, "episodes": args.episodes, "demos": args.demos,
+                 "init": args.init}
         for k, v in given.items():
-            if v is not None and v != saved.get(k, 0):
+            if v is not None and v != saved.get(k, "" if k == "init" else 0):
                 raise UserError(f"--resume: --{k} {v} differs from the saved run's {saved.get(k, 0)} in {out / CONFIG}")
         env_kwargs = saved["env_kwargs"]
         for k, v in (("scenario", args.scenario), ("task", args.task)):
@@ -140,7 +143,7 @@ def build_spec(args):
         every = args.checkpoint_every or saved.get("checkpoint_every", DEFAULT_CHECKPOINT_EVERY)
         return RunSpec(algo=saved["algo"], seed=saved["seed"], episodes=saved["episodes"], env_id=saved["env_id"],
                        env_kwargs=env_kwargs, config=saved["config"], checkpoint_every=every,
-                       demos=saved.get("demos", 0), imitation=saved.get("imitation", {}))
+                       demos=saved.get("demos", 0), imitation=saved.get("imitation", {}), init=saved.get("init", ""))
 
     if args.algo is None:
         raise UserError("--algo is required for a new run (or pass --resume with the --out of an existing one)")
@@ -166,7 +169,7 @@ def build_spec(args):
     return RunSpec(algo=args.algo, seed=0 if args.seed is None else args.seed,
                    episodes=args.episodes or DEFAULT_EPISODES, env_kwargs=env_kwargs,
                    config=config_to_dict(cfg), checkpoint_every=args.checkpoint_every or DEFAULT_CHECKPOINT_EVERY,
-                   demos=args.demos or 0, imitation=imitation)
+                   demos=args.demos or 0, imitation=imitation, init=args.init or "")
 
 
 def _train_one(spec, out: str, resume: bool, progress: bool, tensorboard: bool, threads: int, argv) -> dict:
