@@ -233,7 +233,7 @@ PAPER_TABLE_I = {
     ("env2", "water-air", "ddpg-mlp"): ("-", "-", 0),
     ("env2", "water-air", "bba"): ("34.3 +- 22.93", "6.13 +- 17.22", 8),
 }
-TABLE_POLICIES = ("td3-lstm", "sac-lstm", "ddpg-mlp", "sac-mlp", "bba")
+TABLE_POLICIES = ("td3-lstm", "sac-lstm", "ddpg-mlp", "sac-mlp", "bba", "bba-glide")
 
 
 def fmt_time(mean, std) -> str:

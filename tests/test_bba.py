@@ -20,3 +20,24 @@ def test_bba_reaches_target_in_env1(task):
     assert info["arrived"], info
     assert info["t_air_s"] > 0 and info["t_water_s"] > 0  # it crossed the surface
     assert np.linalg.norm(info["position_m"] - env.scenario.task(task).target) < 0.5
+
+
+def test_glide_variant_ignores_altitude_and_is_faster_air_to_water():
+    """bba-glide's vertical decisions come from the observation alone (the altitude in the
+    context changes nothing), and gliding down on the way beats level flight then descent."""
+    from huauv_stack.bba import BbaParams
+    from huauv_stack.evaluation import run_row
+
+    glide = BBA(BbaParams(glide=True))
+    env = NavEnv(scenario="env1", task="air-water")
+    obs, info = env.reset(seed=0)
+    a_high = glide.act(obs, NavContext("lidar", 2.5))
+    glide.reset()
+    assert np.array_equal(a_high, glide.act(obs, NavContext("lidar", -0.7)))
+    # the straight glide toward 1.3 m above the target (3.5 m below, 4.33 m away): about
+    # -2.2 m x 0.25 m/s / 4.08 m = -0.135 m/s, i.e. -0.54 in policy units
+    assert a_high[1] == pytest.approx(-2.2 * 0.25 / (4.327 - 0.25) / 0.25, abs=0.02)
+    rows = {p: run_row(p, "env1", "air-water", trials=3, seed=0, progress=False)[0] for p in ("bba", "bba-glide")}
+    assert rows["bba-glide"]["successes"] == rows["bba"]["successes"] == 3
+    mission = {p: r["t_air_mean"] + r["t_water_mean"] for p, r in rows.items()}
+    assert mission["bba-glide"] < mission["bba"] - 4.0, mission

@@ -20,8 +20,8 @@ def add_parser(sub) -> None:
     p.add_argument("--plot", metavar="PNG", help="trajectory plot (top and side views)")
     p.add_argument("--table", action="store_true", help="run or collect all rows, print Table I")
     p.add_argument("--results-dir", default="out/eval", help="where --table keeps row JSON and plots")
-    p.add_argument("--policies", default="td3-lstm,sac-lstm,ddpg-mlp,sac-mlp,bba",
-                   help="rows of --table (bundled names, and bba)")
+    p.add_argument("--policies", default="td3-lstm,sac-lstm,ddpg-mlp,sac-mlp,bba,bba-glide",
+                   help="rows of --table (bundled names, bba and bba-glide)")
     p.add_argument("--rerun", action="store_true", help="with --table: rerun rows that already have JSON")
     p.add_argument("--ray", nargs="?", const="local", metavar="ADDRESS", help="run trials as Ray tasks")
     p.set_defaults(func=run)
