@@ -26,8 +26,10 @@ max_steps = 12
 demonstrator = "bba-glide"
 action_noise = 0.3
 bc_steps = 5
+bc_steps_per_episode = 2
 bc_weight = 1.0
 dagger = true
+scramble_features = [20, 21, 22]
 """
 
 
@@ -125,3 +127,30 @@ def test_init_starts_from_another_runs_learner(tmp_path, capsys):
     other = [*common[:1], "ddpg-mlp", *common[2:]]
     assert main(["train", *other, "--out", str(tmp_path / "d"), "--init", str(a)]) == 2
     assert "--init" in capsys.readouterr().err
+
+
+def test_scrambled_previous_action_breaks_the_copycat_shortcut():
+    """Cloned on noise-free BBA data, whose previous action predicts the next one, a learner
+    leans on the previous-action features; with them scrambled in the BC input it does not."""
+    env = NavEnv(mode="train", max_steps=80)
+    mod = algo_module("sac-mlp")
+    executed, labelled = ReplayBuffer(5000, 26, 3), ReplayBuffer(5000, 26, 3)
+    prefill_with_demonstrations(env, executed, 8, seed=0, labelled=labelled)
+    n = len(labelled)
+    probe = torch.from_numpy(labelled.obs[:n])
+    rng = np.random.default_rng(0)
+    sens = {}
+    for scramble in ((), (20, 21, 22)):
+        agent = mod.Agent(26, 3, mod.Config(batch_size=64, buffer_size=5000), max_steps=1000, seed=0,
+                          obs_low=env.observation_space.low, obs_high=env.observation_space.high)
+        agent.use_demonstrations(labelled, bc_weight=1.0, q_weight=0.0, scramble=scramble)
+        for _ in range(600):
+            agent.bc_step()
+        x = (probe - agent._offset_t) * agent._scale_t
+        other = x.clone()
+        other[:, 20:23] = torch.from_numpy(rng.uniform(-1, 1, (n, 3)).astype(np.float32))
+        with torch.no_grad():
+            sens[scramble] = float((agent.actor_mean(x) - agent.actor_mean(other)).abs().mean())
+    assert sens[(20, 21, 22)] < 0.5 * sens[()], sens
+    with pytest.raises(ValueError, match="scramble_features"):
+        agent.use_demonstrations(labelled, 1.0, 0.0, scramble=(26,))

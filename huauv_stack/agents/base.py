@@ -53,6 +53,7 @@ class OffPolicyAgent:
         self.optims: dict[str, torch.optim.Optimizer] = {}
         self.demo = None  # labelled buffer (act = the demonstrator's action), see agents.imitation
         self.bc_weight, self.q_weight = 0.0, 1.0
+        self.bc_scramble: tuple[int, ...] = ()  # observation features replaced by noise in the BC input
         self.build()
 
     # -- to be written by each algorithm ---------------------------------------------------
@@ -158,8 +159,12 @@ class OffPolicyAgent:
         return logs
 
     # -- behaviour cloning (agents.imitation) ----------------------------------------------
-    def use_demonstrations(self, demo, bc_weight: float, q_weight: float) -> None:
+    def use_demonstrations(self, demo, bc_weight: float, q_weight: float, scramble: tuple[int, ...] = ()) -> None:
         self.demo, self.bc_weight, self.q_weight = demo, float(bc_weight), float(q_weight)
+        bad = [i for i in scramble if not 0 <= i < self.obs_dim]
+        if bad:
+            raise ValueError(f"scramble_features {bad} outside the observation's 0..{self.obs_dim - 1}")
+        self.bc_scramble = tuple(int(i) for i in scramble)
 
     def actor_mean(self, obs: torch.Tensor) -> torch.Tensor:
         """The deterministic action per position (a stochastic actor's tanh(mean))."""
@@ -169,7 +174,12 @@ class OffPolicyAgent:
     def bc_loss(self) -> torch.Tensor:
         """Mean squared action error of the actor on a batch of the labelled buffer."""
         b = self.sample(self.demo)
-        err = ((self.actor_mean(b["obs"]) - b["act"]) ** 2).sum(-1, keepdim=True)
+        obs = b["obs"]
+        if self.bc_scramble:  # uniform over the normalised range [-1, 1]: carries no information
+            obs = obs.clone()
+            idx = list(self.bc_scramble)
+            obs[..., idx] = torch.rand(obs[..., idx].shape, generator=self.gen) * 2.0 - 1.0
+        err = ((self.actor_mean(obs) - b["act"]) ** 2).sum(-1, keepdim=True)
         return (b["w"] * err).sum() if "w" in b else err.mean()
 
     def actor_objective(self, rl_loss: torch.Tensor, q: torch.Tensor) -> torch.Tensor:

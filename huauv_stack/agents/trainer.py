@@ -212,7 +212,7 @@ def train(
     buffer = ReplayBuffer(cfg.buffer_size, obs_dim, act_dim)
     labelled = ReplayBuffer(cfg.buffer_size, obs_dim, act_dim) if imit.labelled else None
     if labelled is not None:
-        agent.use_demonstrations(labelled, imit.bc_weight, imit.q_weight)
+        agent.use_demonstrations(labelled, imit.bc_weight, imit.q_weight, imit.scramble_features)
     expert = make_demonstrator(imit.demonstrator) if imit.dagger else None
     bc_loss = None
     recent_success: deque[float] = deque(maxlen=WINDOW)
@@ -319,6 +319,8 @@ def train(
                 global_step += 1
                 if global_step > cfg.start_steps:
                     logs = agent.update(buffer, global_step) or logs
+            for _ in range(imit.bc_steps_per_episode if labelled is not None and len(labelled) else 0):
+                agent.bc_step()
             ep_s = time.perf_counter() - t_ep
             success = float(goals > 0)
             recent_success.append(success)
