@@ -73,6 +73,35 @@ def training_rows() -> list[str]:
     return rows
 
 
+def targets(rows: list[dict]) -> list[str]:
+    """The issue's targets (EKF rows), each with our figure and met / not met."""
+    by = {(r["scenario"], r["task"], r["policy"].split(":")[-1]): r for r in rows}
+
+    def succ(sc, task, pol):
+        r = by.get((sc, task, pol))
+        return r["successes"] if r else None
+
+    lstm = ("td3-lstm", "sac-lstm")
+    out = ["| target | ours | |", "| --- | --- | --- |"]
+    for pol in lstm:
+        for task in ("air-water", "water-air"):
+            v = succ("env1", task, pol)
+            out.append(f"| env1 {task} {pol} = 100 | {v} | {'met' if v == 100 else 'NOT met'} |")
+    best = max((min(succ("env2", t, p) or 0 for t in ("air-water", "water-air")), p) for p in lstm)
+    out.append(f"| env2: one LSTM agent >= 95 in both tasks | {best[1]}: {best[0]} (the lower of its two) | "
+               f"{'met' if best[0] >= 95 else 'NOT met'} |")
+    for pol in lstm:
+        lo = min(succ("env2", t, pol) or 0 for t in ("air-water", "water-air"))
+        out.append(f"| env2: {pol} >= 90 in both tasks | {lo} (the lower) | {'met' if lo >= 90 else 'NOT met'} |")
+    for pol in lstm:
+        r = by.get(("env1", "air-water", pol))
+        if r and r["successes"]:
+            t = r["t_air_mean"] + r["t_water_mean"]
+            out.append(f"| env1 air-water mean mission time of {pol} <= 19.3 s | {t:.2f} s | "
+                       f"{'met' if t <= 19.3 else 'NOT met'} |")
+    return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--trials", type=int, default=100)
@@ -106,10 +135,13 @@ def main() -> int:
                 theirs = PAPER_TABLE_I[key][2]
                 word = "below the paper" if r["successes"] < theirs else "at or above the paper"
                 verdict.append(f"| {' '.join(key)} | {r['successes']} | {theirs} | {word} |")
+        goal = ""
+        if loc == "ekf":
+            goal = "The issue's targets (EKF in the loop):\n\n" + "\n".join(targets(rows)) + "\n\n"
         sections.append(
             f"## Localization: {loc}\n\n```sh\n{shown}\n```\n\n({wall:.0f} s wall for the rows not "
             f"already in out/eval)\n\n```\n{table}\n```\n\n![success](results/{loc}_success.png)\n\n"
-            "Against the paper, row by row:\n\n" + "\n".join(verdict) + "\n\n"
+            "Against the paper, row by row:\n\n" + "\n".join(verdict) + "\n\n" + goal +
             "<details><summary>JSON per row</summary>\n\n```json\n"
             + "\n".join(json.dumps(r) for r in rows) + f"\n```\n</details>\n\n{plots}\n"
         )
@@ -122,16 +154,32 @@ def main() -> int:
         "trained on env1 only (plus procedural scenarios, never env2). The last column of each",
         "table is the paper's success count where the paper reports that row.",
         "",
-        "Read the comparison with three caveats. Our env2 is built from the paper's description",
-        "(walls, half walls, pipes in air and underwater, both straight paths blocked); its exact",
-        "geometry is not published, so env2 rows compare like with like only roughly. Our BBA is",
-        "written from the paper's one-paragraph description and knows its altitude (barometer or",
-        "depth sensor), which the learned policies do not see. And our agents were trained for 400",
-        "episodes with a gradient step every 4 env steps (the recipe in",
-        "huauv_stack/bundled/*/train.toml), about 1/40 of the paper's gradient steps: the learned",
-        "rows are far below the paper's, and that is the headline of this page. td3-lstm alone also",
-        "had 30 BBA demonstration episodes in its replay buffer (`--demos 30`, in its COMMAND): it",
-        "scored 0 everywhere without them; sac-lstm did worse with them and ships without.",
+        "How the learned policies were made (the same recipe for all four algorithms, in",
+        "huauv_stack/bundled/*/train.toml and COMMAND): `huauv train` in env1 plus 20 procedural",
+        "scenarios, never env2, with the `[imitation]` table of docs/agents.md. The demonstrator is",
+        "`bba-glide`, our BBA with observation-only vertical decisions and smooth speeds:",
+        "- noisy demonstrations first;",
+        "- then behaviour cloning;",
+        "- then the algorithm's own updates with a TD3+BC actor term and DAgger labels;",
+        "- the snapshot is chosen in env1 with other trial seeds (benchmarks/select_checkpoint.py,",
+        "  SELECTION.md beside each policy).",
+        "",
+        "This is not the paper's pure RL from scratch. The earlier pure-RL recipe (400 episodes, a",
+        "gradient step every 4 env steps, about 1/40 of the paper's gradient steps) scored 0 on most",
+        "rows (git history of this page). The learned rows therefore measure how well each",
+        "architecture learns from the demonstrator and how it carries that to env2, which neither",
+        "the demonstrations nor the training saw.",
+        "",
+        "Other caveats:",
+        "- Our env2 is built from the paper's description (walls, half walls, pipes in air and",
+        "  underwater, both straight paths blocked). Its exact geometry is not published, so env2",
+        "  rows compare like with like only roughly.",
+        "- Our `bba` row is written from the paper's one-paragraph description and knows its",
+        "  altitude, which the learned policies do not see. `bba-glide`, the demonstrator, is",
+        "  listed beside its students.",
+        "",
+        "The paper's Table II (trained in env1, in both, in env2 only; evaluated in env2) is in",
+        "[results_table2.md](results_table2.md).",
         "",
         "## The paper's Table I (for comparison)",
         "",

@@ -1,17 +1,19 @@
-"""Choose a training run's policy by evaluation in env1 (the training scenario), and optionally
+"""Choose a training run's policy by evaluation in its training scenario, and optionally
 install it as a bundled policy.
 
     .venv/bin/python benchmarks/select_checkpoint.py RUN [RUN ...] [--trials 30] [--install NAME]
 
 Every snapshot RUN/policies/episode_NNNNN.npz (one per checkpoint, see huauv train) runs
---trials trials of env1 air-water and env1 water-air with the EKF in the loop. The trials use
-evaluation seed --seed (default 1), not Table I's seed 0, so the choice is not made on the
-trials that are reported. env2 is never looked at. The best snapshot has the most successes
-over both tasks; ties go to the shorter mean mission time, then to the later snapshot.
+--trials trials of the air-water and water-air tasks of --scenario (default env1, where the
+bundled policies are trained; env2 is then never looked at) with the EKF in the loop. The
+trials use evaluation seed --seed (default 1), not the tables' seed 0, so the choice is not
+made on the trials that are reported. The best snapshot has the most successes over both
+tasks; ties go to the shorter mean mission time, then to the later snapshot.
 
---install NAME copies the chosen snapshot to huauv_stack/bundled/NAME/policy.npz with the
-run's config.json (run_config.json), progress.csv, the training COMMAND and its config file
-(train.toml), and SELECTION.md: this command and the table it printed.
+--install NAME copies the chosen snapshot to huauv_stack/bundled/NAME/policy.npz (or
+--install-dir DIR/NAME) with the run's config.json (run_config.json), progress.csv, the
+training COMMAND and its config file (train.toml), and SELECTION.md: this command and the
+table it printed.
 """
 
 from __future__ import annotations
@@ -31,8 +33,8 @@ BUNDLED = ROOT / "huauv_stack" / "bundled"
 TASKS = ("air-water", "water-air")
 
 
-def evaluate(policy: Path, trials: int, seed: int, workers: int) -> dict:
-    rows = {t: run_row(str(policy), "env1", t, trials=trials, seed=seed, localization="ekf", workers=workers,
+def evaluate(policy: Path, scenario: str, trials: int, seed: int, workers: int) -> dict:
+    rows = {t: run_row(str(policy), scenario, t, trials=trials, seed=seed, localization="ekf", workers=workers,
                        progress=False)[0] for t in TASKS}
     succ = sum(r["successes"] for r in rows.values())
     times = [r["t_air_mean"] + r["t_water_mean"] for r in rows.values() if r["successes"]]
@@ -46,11 +48,13 @@ def evaluate(policy: Path, trials: int, seed: int, workers: int) -> dict:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("runs", nargs="+", type=Path, help="training run folders")
+    ap.add_argument("--scenario", default="env1", help="scenario of the selection trials (default env1)")
     ap.add_argument("--trials", type=int, default=30, help="trials per task and snapshot (default 30)")
     ap.add_argument("--seed", type=int, default=1, help="evaluation seed (default 1; Table I uses 0)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--last", type=int, default=0, help="only the last N snapshots of each run (default all)")
     ap.add_argument("--install", metavar="NAME", help="install the best as huauv_stack/bundled/NAME")
+    ap.add_argument("--install-dir", type=Path, default=BUNDLED, help="where --install puts NAME (default the bundle)")
     args = ap.parse_args()
     results = []
     for run in args.runs:
@@ -58,7 +62,7 @@ def main() -> int:
         if not snaps:
             ap.error(f"{run}: no policies/episode_*.npz snapshots (is it a huauv train run folder?)")
         for snap in snaps[-args.last:] if args.last else snaps:
-            r = evaluate(snap.resolve(), args.trials, args.seed, args.workers)
+            r = evaluate(snap.resolve(), args.scenario, args.trials, args.seed, args.workers)
             r["run"] = str(run)
             results.append(r)
             print(json.dumps(r), flush=True)
@@ -76,7 +80,7 @@ def main() -> int:
 
 
 def install(best: dict, run: Path, args, table: str) -> None:
-    dest = BUNDLED / args.install
+    dest = args.install_dir.resolve() / args.install
     dest.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(ROOT / best["policy"], dest / "policy.npz")
     shutil.copyfile(run / "config.json", dest / "run_config.json")
@@ -88,15 +92,16 @@ def install(best: dict, run: Path, args, table: str) -> None:
         if "--config" in argv:
             i = argv.index("--config") + 1
             shutil.copyfile(ROOT / argv[i] if not Path(argv[i]).is_absolute() else argv[i], dest / "train.toml")
-            argv[i] = f"huauv_stack/bundled/{args.install}/train.toml"
+            argv[i] = str((dest / "train.toml").relative_to(ROOT))
         (dest / "COMMAND").write_text(" ".join(argv) + "\n")
-    cmd = " ".join(["python benchmarks/select_checkpoint.py", *map(str, args.runs), "--trials", str(args.trials),
-                    "--seed", str(args.seed), *(["--last", str(args.last)] if args.last else []),
-                    "--install", args.install])
+    where = [] if args.install_dir.resolve() == BUNDLED else ["--install-dir", str(args.install_dir)]
+    cmd = " ".join(["python benchmarks/select_checkpoint.py", *map(str, args.runs), "--scenario", args.scenario,
+                    "--trials", str(args.trials), "--seed", str(args.seed),
+                    *(["--last", str(args.last)] if args.last else []), "--install", args.install, *where])
     (dest / "SELECTION.md").write_text(
-        f"# How this policy was chosen\n\n```sh\n{cmd}\n```\n\nenv1 only, evaluation seed {args.seed} "
-        f"(Table I uses seed 0), {args.trials} trials per task, EKF in the loop:\n\n```\n{table}\n```\n")
-    print(f"installed {best['policy']} as bundled:{args.install} ({dest})")
+        f"# How this policy was chosen\n\n```sh\n{cmd}\n```\n\n{args.scenario} only, evaluation seed {args.seed} "
+        f"(the tables use seed 0), {args.trials} trials per task, EKF in the loop:\n\n```\n{table}\n```\n")
+    print(f"installed {best['policy']} as {args.install} in {dest.parent}")
 
 
 if __name__ == "__main__":

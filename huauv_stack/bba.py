@@ -134,6 +134,15 @@ class BBA:
             else:  # nothing free on our side within the field of view: turn that way in place
                 return 0.0, 0.25 * (self.following or 1)
         yaw = float(np.clip(p.yaw_gain * direction, -0.25, 0.25))
+        if p.glide:
+            # speed as a smooth function of the alignment and of the free length ahead (the
+            # same decisions as below, without the steps: a learner's regression fits it)
+            # full speed within align_deg - 10 deg of the wanted direction, none beyond align_deg + 10
+            align = float(np.clip((math.radians(p.align_deg + 10.0) - abs(direction)) / math.radians(20.0), 0.0, 1.0))
+            # full speed with follow_m + 0.3 m free ahead, none with follow_m - 0.3 m
+            free = _free_length(r, ang, 0.0, p.corridor_half_m)
+            room = float(np.clip((free - p.follow_m + 0.3) / 0.6, 0.0, 1.0))
+            return ob.MAX_FORWARD_MPS * align * room, yaw
         ahead_clear = _corridor_clear(r, ang, 0.0, p.follow_m, p.corridor_half_m)
         aligned = abs(direction) < math.radians(p.align_deg)
         return (ob.MAX_FORWARD_MPS if aligned and ahead_clear else 0.0), yaw
@@ -141,6 +150,14 @@ class BBA:
 
 def _wrap(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def _free_length(r: np.ndarray, ang: np.ndarray, direction: float, half_width: float) -> float:
+    """Distance along `direction` to the nearest return inside the corridor of 2 `half_width`."""
+    rel = ang - direction
+    along = r * np.cos(rel)
+    inside = (along > 0.0) & (np.abs(r * np.sin(rel)) < half_width)
+    return float(along[inside].min()) if inside.any() else math.inf
 
 
 def _corridor_clear(r: np.ndarray, ang: np.ndarray, direction: float, length: float, half_width: float) -> bool:

@@ -97,14 +97,16 @@ DEMO_EPISODE_BASE = 1_000_000_000  # episode ids (and seed indices) of demonstra
 
 def prefill_with_demonstrations(env, buffer: ReplayBuffer, episodes: int, seed: int,
                                 imitation: ImitationConfig | None = None,
-                                labelled: ReplayBuffer | None = None) -> int:
+                                labelled: ReplayBuffer | None = None, progress: bool = False) -> int:
     """Roll out the demonstrator in the training env; store the executed transitions in
     `buffer` (off-policy learning from demonstrations) and, when given, the same states with
     the demonstrator's noise-free action in `labelled`. Returns the env steps taken."""
     imitation = imitation or ImitationConfig()
     expert, steps = make_demonstrator(imitation.demonstrator), 0
     noise_rng = np.random.default_rng([int(seed), DEMO_EPISODE_BASE])
-    for i in range(episodes):
+    from tqdm import tqdm
+
+    for i in tqdm(range(episodes), desc="demonstrations", unit="ep", disable=not progress, dynamic_ncols=True):
         ep = DEMO_EPISODE_BASE + i
         obs, info = env.reset(seed=episode_seed(seed, ep))
         expert.reset()
@@ -247,7 +249,7 @@ def train(
             init_learner(agent, spec.init)
         atomic_write_json(out / CONFIG, meta)
         if spec.demos:
-            prefill_with_demonstrations(env, buffer, spec.demos, spec.seed, imit, labelled)
+            prefill_with_demonstrations(env, buffer, spec.demos, spec.seed, imit, labelled, progress)
         if imit.bc_steps:
             if labelled is None or len(labelled) == 0:
                 raise RunError(f"{out}: imitation bc_steps = {imit.bc_steps} needs demonstrations (--demos N)")

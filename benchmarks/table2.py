@@ -1,0 +1,143 @@
+"""Reproduce the paper's Table II and write docs/results_table2.md from what the commands print.
+
+    .venv/bin/python benchmarks/table2.py [--trials 100] [--workers 2] [--rerun]
+
+The LSTM agents, each trained three ways and all evaluated in env2 (EKF in the loop, 100 trials
+per row, evaluation seed 0):
+- Env1: the bundled policies (trained in env1 and procedural scenarios, never env2);
+- Both: the bundled policy's run, trained on in env2 (`huauv train --init`), as in the paper
+  ("500 more episodes in the second environment");
+- Env2: trained in env2 only, from scratch.
+The Both and Env2 policies live in benchmarks/table2/NAME/, each with its COMMAND, train.toml,
+run_config.json, progress.csv and SELECTION.md (how its snapshot was chosen).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+HUAUV = [sys.executable, "-m", "huauv_stack.cli"]
+OUT = ROOT / "out" / "table2"
+POLICIES = ROOT / "benchmarks" / "table2"
+
+# (task, algo, trained in): (t_air, t_water, success), from the paper's Table II
+PAPER = {
+    ("air-water", "td3-lstm", "Env1"): ("61.94 +- 45.29", "8.44 +- 9.09", 73),
+    ("air-water", "sac-lstm", "Env1"): ("14.89 +- 1.12", "18.48 +- 6.24", 94),
+    ("air-water", "td3-lstm", "Both"): ("14.14 +- 3.77", "8.69 +- 3.17", 99),
+    ("air-water", "sac-lstm", "Both"): ("16.82 +- 2.12", "14.92 +- 3.60", 100),
+    ("air-water", "td3-lstm", "Env2"): ("23.17 +- 31.12", "32.53 +- 60.28", 21),
+    ("air-water", "sac-lstm", "Env2"): ("19.98 +- 15.99", "49.61 +- 27.86", 87),
+    ("water-air", "td3-lstm", "Env1"): ("8.54 +- 4.44", "4.27 +- 0.47", 8),
+    ("water-air", "sac-lstm", "Env1"): ("15.43 +- 13.39", "6.60 +- 1.75", 10),
+    ("water-air", "td3-lstm", "Both"): ("25.09 +- 38.86", "4.62 +- 0.51", 34),
+    ("water-air", "sac-lstm", "Both"): ("33.41 +- 11.82", "11.40 +- 2.38", 83),
+    ("water-air", "td3-lstm", "Env2"): ("-", "-", 0),
+    ("water-air", "sac-lstm", "Env2"): ("3.73 +- 2.97", "30.47 +- 9.47", 1),
+}
+TRAINED = {"Env1": "bundled:{algo}", "Both": "benchmarks/table2/{algo}-both/policy.npz",
+           "Env2": "benchmarks/table2/{algo}-env2/policy.npz"}
+
+
+def row(task: str, algo: str, trained: str, trials: int, workers: int, rerun: bool) -> tuple[dict | None, str]:
+    policy = TRAINED[trained].format(algo=algo)
+    out = OUT / f"{task}_{algo}_{trained}.json"
+    cmd = ["eval", "--policy", policy, "--scenario", "env2", "--task", task, "--trials", str(trials),
+           "--workers", str(workers), "--localization", "ekf", "--json", str(out.relative_to(ROOT)),
+           "--plot", str(out.with_suffix(".png").relative_to(ROOT))]
+    shown = "huauv " + " ".join(cmd)
+    if not policy.startswith("bundled:") and not (ROOT / policy).exists():
+        return None, shown
+    if rerun or not out.exists():
+        OUT.mkdir(parents=True, exist_ok=True)
+        subprocess.run([*HUAUV, *cmd], cwd=ROOT, check=True, capture_output=True, text=True)
+    return json.loads(out.read_text()), shown
+
+
+def fmt(m, s) -> str:
+    return "-" if m is None else f"{m:.2f} +- {s:.2f}"
+
+
+def training_line(name: str) -> str:
+    d = POLICIES / name
+    if not (d / "progress.csv").exists():
+        return f"| {name} | (not trained) | | | |"
+    with open(d / "progress.csv", newline="") as f:
+        last = list(csv.DictReader(f))[-1]
+    cmd = (d / "COMMAND").read_text().strip()
+    return f"| {name} | `{cmd}` | {last['episode']} | {last['global_step']} | {float(last['wall_s']):.0f} |"
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--trials", type=int, default=100)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--rerun", action="store_true")
+    args = ap.parse_args()
+    t0 = time.perf_counter()
+    lines = ["| Test (env2) | trained in | ours t_air (s) | ours t_water (s) | ours | paper t_air (s) | "
+             "paper t_water (s) | paper |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    cmds, rows = [], []
+    for task in ("air-water", "water-air"):
+        for trained in ("Env1", "Both", "Env2"):
+            for algo in ("td3-lstm", "sac-lstm"):
+                r, shown = row(task, algo, trained, args.trials, args.workers, args.rerun)
+                cmds.append(shown)
+                pa, pw, ps = PAPER[(task, algo, trained)]
+                short = "A-W" if task == "air-water" else "W-A"
+                if r is None:
+                    lines.append(f"| {short} {algo} | {trained} | (no policy) | | | {pa} | {pw} | {ps} |")
+                    continue
+                rows.append(r)
+                lines.append(f"| {short} {algo} | {trained} | {fmt(r['t_air_mean'], r['t_air_std'])} | "
+                             f"{fmt(r['t_water_mean'], r['t_water_std'])} | {r['successes']} | {pa} | {pw} | {ps} |")
+    page = [
+        "# Results: the paper's Table II, reproduced",
+        "",
+        "Generated by `.venv/bin/python benchmarks/table2.py` (it runs the commands below and writes",
+        "this page). Every row is evaluated in env2, 100 trials, EKF in the loop, evaluation seed 0.",
+        "Env1: the bundled policies, which never saw env2. Both: the same training run continued in",
+        "env2 (`huauv train --init`). Env2: trained in env2 only. The recipes (the same imitation",
+        "recipe as the bundled policies, docs/agents.md) are in each policy's train.toml.",
+        "Both and Env2 have, by construction, seen env2 in training: they measure",
+        "how much training in the test scenario adds, not generalization.",
+        "",
+        *lines,
+        "",
+        f"({time.perf_counter() - t0:.0f} s wall for the rows not already in out/table2)",
+        "",
+        "## Training",
+        "",
+        "| policy | command | episodes | env steps | wall (s) |",
+        "| --- | --- | --- | --- | --- |",
+        *[training_line(n) for n in ("td3-lstm-both", "sac-lstm-both", "td3-lstm-env2", "sac-lstm-env2")],
+        "",
+        "## Commands",
+        "",
+        "```sh",
+        *cmds,
+        "```",
+        "",
+        "<details><summary>JSON per row</summary>",
+        "",
+        "```json",
+        *[json.dumps(r) for r in rows],
+        "```",
+        "</details>",
+        "",
+    ]
+    (ROOT / "docs" / "results_table2.md").write_text("\n".join(page))
+    print("\n".join(lines))
+    print(f"wrote {ROOT / 'docs' / 'results_table2.md'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
