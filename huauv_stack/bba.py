@@ -52,6 +52,10 @@ class BbaParams:
     glide: bool = False
     climb_first_m: float = 1.0
     above_target_m: float = 1.3
+    # and no memory of the side it follows an obstacle on: each step it takes the free
+    # direction with the least |deviation from the goal| + turn_cost x |turn from the heading|,
+    # so the side it is already turned to stays the cheaper one
+    turn_cost: float = 0.5
 
 
 class BBA:
@@ -126,6 +130,12 @@ class BBA:
             cands = cands[(cands >= lo) & (cands <= hi)]
             free = np.array([_corridor_clear(r, ang, c, p.follow_m + 0.3, p.corridor_half_m) for c in cands])
             dev = np.array([_wrap(c - heading_err) for c in cands])
+            if p.glide:  # memoryless: the free direction that costs least to reach and deviates least
+                if not free.any():
+                    return 0.0, 0.25 * (1.0 if heading_err >= 0.0 else -1.0)
+                cost = np.abs(dev) + p.turn_cost * np.abs(cands)
+                direction = float(cands[free][np.argmin(cost[free])])
+                return self._speed_and_yaw(r, ang, direction)
             if self.following == 0 and free.any():
                 self.following = 1 if dev[free][np.argmin(np.abs(dev[free]))] > 0 else -1
             side_ok = free & ((dev * self.following) >= 0)
@@ -133,19 +143,24 @@ class BBA:
                 direction = float(cands[side_ok][np.argmin(np.abs(dev[side_ok]))])
             else:  # nothing free on our side within the field of view: turn that way in place
                 return 0.0, 0.25 * (self.following or 1)
-        yaw = float(np.clip(p.yaw_gain * direction, -0.25, 0.25))
         if p.glide:
-            # speed as a smooth function of the alignment and of the free length ahead (the
-            # same decisions as below, without the steps: a learner's regression fits it)
-            # full speed within align_deg - 10 deg of the wanted direction, none beyond align_deg + 10
-            align = float(np.clip((math.radians(p.align_deg + 10.0) - abs(direction)) / math.radians(20.0), 0.0, 1.0))
-            # full speed with follow_m + 0.3 m free ahead, none with follow_m - 0.3 m
-            free = _free_length(r, ang, 0.0, p.corridor_half_m)
-            room = float(np.clip((free - p.follow_m + 0.3) / 0.6, 0.0, 1.0))
-            return ob.MAX_FORWARD_MPS * align * room, yaw
+            return self._speed_and_yaw(r, ang, direction)
+        yaw = float(np.clip(p.yaw_gain * direction, -0.25, 0.25))
         ahead_clear = _corridor_clear(r, ang, 0.0, p.follow_m, p.corridor_half_m)
         aligned = abs(direction) < math.radians(p.align_deg)
         return (ob.MAX_FORWARD_MPS if aligned and ahead_clear else 0.0), yaw
+
+    def _speed_and_yaw(self, r: np.ndarray, ang: np.ndarray, direction: float) -> tuple[float, float]:
+        """bba-glide's forward speed, a smooth function of the alignment with `direction` and of
+        the free length ahead (the BBA's stop/go without the steps), and its yaw change."""
+        p = self.p
+        yaw = float(np.clip(p.yaw_gain * direction, -0.25, 0.25))
+        # full speed within align_deg - 10 deg of the wanted direction, none beyond align_deg + 10
+        align = float(np.clip((math.radians(p.align_deg + 10.0) - abs(direction)) / math.radians(20.0), 0.0, 1.0))
+        # full speed with follow_m + 0.3 m free ahead, none with follow_m - 0.3 m
+        free = _free_length(r, ang, 0.0, p.corridor_half_m)
+        room = float(np.clip((free - p.follow_m + 0.3) / 0.6, 0.0, 1.0))
+        return ob.MAX_FORWARD_MPS * align * room, yaw
 
 
 def _wrap(a: float) -> float:

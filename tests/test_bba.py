@@ -22,9 +22,10 @@ def test_bba_reaches_target_in_env1(task):
     assert np.linalg.norm(info["position_m"] - env.scenario.task(task).target) < 0.5
 
 
-def test_glide_variant_ignores_altitude_and_is_faster_air_to_water():
-    """bba-glide's vertical decisions come from the observation alone (the altitude in the
-    context changes nothing), and gliding down on the way beats level flight then descent."""
+def test_glide_variant_ignores_altitude_is_memoryless_and_is_faster_air_to_water():
+    """bba-glide's decisions come from the observation alone (the altitude in the context
+    changes nothing, and it keeps no state), and gliding down on the way beats level flight
+    then descent."""
     from huauv_stack.bba import BbaParams
     from huauv_stack.evaluation import run_row
 
@@ -37,6 +38,11 @@ def test_glide_variant_ignores_altitude_and_is_faster_air_to_water():
     # the straight glide toward 1.3 m above the target (3.5 m below, 4.33 m away): about
     # -2.2 m x 0.25 m/s / 4.08 m = -0.135 m/s, i.e. -0.54 in policy units
     assert a_high[1] == pytest.approx(-2.2 * 0.25 / (4.327 - 0.25) / 0.25, abs=0.02)
+    # and it has no memory: after a flight, its action on an observation is a fresh BBA's
+    for _ in range(60):
+        obs, _r, term, trunc, info = env.step(glide.act(obs, NavContext(info["range_sensor"], 1.0)))
+    ctx = NavContext("lidar", 1.0)
+    assert np.array_equal(glide.act(obs, ctx), BBA(BbaParams(glide=True)).act(obs, ctx))
     rows = {p: run_row(p, "env1", "air-water", trials=3, seed=0, progress=False)[0] for p in ("bba", "bba-glide")}
     assert rows["bba-glide"]["successes"] == rows["bba"]["successes"] == 3
     mission = {p: r["t_air_mean"] + r["t_water_mean"] for p, r in rows.items()}
