@@ -219,7 +219,7 @@ def train(
     bc_loss = None
     recent_success: deque[float] = deque(maxlen=WINDOW)
     recent_reward: deque[float] = deque(maxlen=WINDOW)
-    start_episode, global_step, wall_before = 0, 0, 0.0
+    start_episode, global_step, wall_before, demo_steps = 0, 0, 0.0, 0
 
     if resume and ckpt_path.exists():
         ck = torch_load(ckpt_path)
@@ -233,6 +233,7 @@ def train(
         recent_success.extend(ck["recent_success"])
         recent_reward.extend(ck["recent_reward"])
         wall_before = float(ck["wall_s"])
+        demo_steps = int(ck.get("demo_steps", 0))
         resumed = True
     else:
         resumed = False
@@ -248,12 +249,14 @@ def train(
         if spec.init:
             init_learner(agent, spec.init)
         atomic_write_json(out / CONFIG, meta)
+        t_prep = time.perf_counter()  # demonstrations and cloning count in the run's wall time
         if spec.demos:
-            prefill_with_demonstrations(env, buffer, spec.demos, spec.seed, imit, labelled, progress)
+            demo_steps = prefill_with_demonstrations(env, buffer, spec.demos, spec.seed, imit, labelled, progress)
         if imit.bc_steps:
             if labelled is None or len(labelled) == 0:
                 raise RunError(f"{out}: imitation bc_steps = {imit.bc_steps} needs demonstrations (--demos N)")
             bc_loss = pretrain_actor(agent, imit.bc_steps, progress)
+        wall_before = time.perf_counter() - t_prep
 
     run_meta = {"algo": spec.algo, "seed": spec.seed, "env_id": spec.env_id, "env_kwargs": spec.env_kwargs}
 
@@ -280,6 +283,7 @@ def train(
     def checkpoint(episode: int, wall_s: float) -> None:
         atomic_torch_save({
             "format": CKPT_FORMAT, "episode": episode, "global_step": global_step, "wall_s": wall_s,
+            "demo_steps": demo_steps,
             "agent": agent.state_dict(), "buffer": buffer.state_dict(),
             **({"labelled": labelled.state_dict()} if labelled is not None else {}),
             "recent_success": list(recent_success), "recent_reward": list(recent_reward),
@@ -365,4 +369,5 @@ def train(
         "wall_s": wall_before + time.perf_counter() - t_start,
         "resumed_from": start_episode if resumed else None,
         "bc_pretrain_loss": bc_loss,
+        "demo_steps": demo_steps,  # env steps of the demonstrations, besides global_step
     }
