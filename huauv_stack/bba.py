@@ -34,6 +34,13 @@ class NavContext:
     altitude_m: float  # height of the vehicle above the water surface (negative: depth)
 
 
+def nav_context(env, info: dict) -> NavContext:
+    """The context at this step of a huauv/Nav-v0 env, from its info dict (live range sensor,
+    altitude above the scenario's water surface)."""
+    water_z = env.unwrapped.scenario.tank.water_z
+    return NavContext(info["range_sensor"], float(info["position_m"][2] - water_z))
+
+
 @dataclass(frozen=True)
 class BbaParams:
     follow_m: float = 1.0  # distance kept from the contour while following it; also the look-ahead

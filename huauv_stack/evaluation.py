@@ -94,7 +94,7 @@ def _env_for(scenario: str, task: str, localization: str):
 
 
 def run_trial(policy_spec: str, scenario: str, task: str, trial_seed: int, localization: str = "truth") -> TrialResult:
-    from huauv_stack.bba import NavContext
+    from huauv_stack.bba import nav_context
 
     env = _env_for(scenario, task, localization)
     key = ("policy", policy_spec)
@@ -104,9 +104,8 @@ def run_trial(policy_spec: str, scenario: str, task: str, trial_seed: int, local
     policy.reset()
     obs, info = env.reset(seed=trial_seed)
     traj = [info["position_m"]]
-    water_z = env.scenario.tank.water_z
     while True:
-        ctx = NavContext(info["range_sensor"], float(info["position_m"][2] - water_z))
+        ctx = nav_context(env, info)
         obs, _r, term, trunc, info = env.step(policy.act(obs, ctx))
         traj.append(info["position_m"])
         if term or trunc:

@@ -37,6 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from huauv_stack.agents.common import require_at_least
+from huauv_stack.bba import BBA, BbaParams, nav_context  # noqa: F401  (nav_context: the trainer's)
 
 DEMONSTRATORS = ("bba", "bba-glide")
 
@@ -68,20 +69,10 @@ class ImitationConfig:
         return self.bc_steps > 0 or self.bc_steps_per_episode > 0 or self.bc_weight > 0.0 or self.dagger
 
 
-def make_demonstrator(name: str):
-    from huauv_stack.bba import BBA, BbaParams
-
+def make_demonstrator(name: str) -> BBA:
     if name not in DEMONSTRATORS:
         raise ValueError(f"demonstrator must be one of {DEMONSTRATORS}, got {name!r}")
     return BBA(BbaParams(glide=name == "bba-glide"))
-
-
-def nav_context(env, info: dict):
-    """The demonstrator's self-knowledge at this step (live range sensor, altitude above the surface)."""
-    from huauv_stack.bba import NavContext
-
-    water_z = env.unwrapped.scenario.tank.water_z
-    return NavContext(info["range_sensor"], float(info["position_m"][2] - water_z))
 
 
 def noisy(action: np.ndarray, std: float, rng: np.random.Generator) -> np.ndarray:
