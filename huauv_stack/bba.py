@@ -184,7 +184,4 @@ def _free_length(r: np.ndarray, ang: np.ndarray, direction: float, half_width: f
 
 def _corridor_clear(r: np.ndarray, ang: np.ndarray, direction: float, length: float, half_width: float) -> bool:
     """No range return inside the rectangle of `length` x 2 `half_width` along `direction`."""
-    rel = ang - direction
-    along = r * np.cos(rel)
-    lateral = np.abs(r * np.sin(rel))
-    return not bool(np.any((along > 0.0) & (along < length) & (lateral < half_width)))
+    return _free_length(r, ang, direction, half_width) >= length
