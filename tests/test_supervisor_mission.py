@@ -25,21 +25,24 @@ from sim.env import NavEnv
 P = SupervisorParams()
 
 
-@pytest.fixture(scope="module")
-def goal_policy(tmp_path_factory):
+def write_go_to_goal_policy(path):
     """Hidden ReLU units: |heading error| (two), elevation (two), a bias unit; outputs
-    forward tanh(2 - 4 |h|), vertical tanh(3 e), yaw change tanh(3 h)."""
+    forward tanh(2 - 4 |h|), vertical tanh(3 e), yaw change tanh(3 h). Returns path."""
     w, b = np.zeros((5, 26)), np.zeros(5)
     w[0, 24], w[1, 24], w[2, 25], w[3, 25], b[4] = 1.0, -1.0, 1.0, -1.0, 1.0
     m = np.zeros((3, 5))
     m[0, 4], m[0, 0], m[0, 1] = 2.0, -4.0, -4.0
     m[1, 2], m[1, 3] = 3.0, -3.0
     m[2, 0], m[2, 1] = 3.0, -3.0
-    path = tmp_path_factory.mktemp("policy") / "go-to-goal.npz"
     save_policy(path, {"body.0.weight": w, "body.0.bias": b, "mean.weight": m, "mean.bias": np.zeros(3)},
                 {"algo": "go-to-goal", "arch": "mlp", "window": 1, "obs_dim": 26, "act_dim": 3,
                  "obs_offset": [0.0] * 26, "obs_scale": [1.0] * 26})
     return path
+
+
+@pytest.fixture(scope="module")
+def goal_policy(tmp_path_factory):
+    return write_go_to_goal_policy(tmp_path_factory.mktemp("policy") / "go-to-goal.npz")
 
 
 _ENVS: dict = {}

@@ -15,8 +15,7 @@ import pytest
 from pymavlink import mavutil
 from test_sitl import ROOT, Sitl
 from test_sitl_fly import _NO_MUJOCO_NO_TORCH, _fly
-
-from huauv_stack.agents.policy import save_policy
+from test_supervisor_mission import write_go_to_goal_policy
 
 
 @pytest.fixture(scope="module")
@@ -25,16 +24,7 @@ def goal_onnx(tmp_path_factory):
     import subprocess
 
     d = tmp_path_factory.mktemp("onnx")
-    w, b = np.zeros((5, 26)), np.zeros(5)
-    w[0, 24], w[1, 24], w[2, 25], w[3, 25], b[4] = 1.0, -1.0, 1.0, -1.0, 1.0
-    m = np.zeros((3, 5))
-    m[0, 4], m[0, 0], m[0, 1] = 2.0, -4.0, -4.0
-    m[1, 2], m[1, 3] = 3.0, -3.0
-    m[2, 0], m[2, 1] = 3.0, -3.0
-    save_policy(d / "go-to-goal.npz", {"body.0.weight": w, "body.0.bias": b, "mean.weight": m,
-                                       "mean.bias": np.zeros(3)},
-                {"algo": "go-to-goal", "arch": "mlp", "window": 1, "obs_dim": 26, "act_dim": 3,
-                 "obs_offset": [0.0] * 26, "obs_scale": [1.0] * 26})
+    write_go_to_goal_policy(d / "go-to-goal.npz")
     r = subprocess.run([sys.executable, "-m", "huauv_stack.cli", "export", "--policy", str(d / "go-to-goal.npz"),
                         "--out", str(d / "go-to-goal.onnx")], cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr

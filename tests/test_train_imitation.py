@@ -9,8 +9,9 @@ import torch
 
 from huauv_stack.agents import algo_module
 from huauv_stack.agents.common import ReplayBuffer, torch_load
-from huauv_stack.agents.imitation import ImitationConfig, make_demonstrator, nav_context
+from huauv_stack.agents.imitation import ImitationConfig, make_demonstrator
 from huauv_stack.agents.trainer import DEMO_EPISODE_BASE, episode_seed, prefill_with_demonstrations
+from huauv_stack.bba import nav_context
 from huauv_stack.cli import main
 from sim.env import NavEnv
 

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from huauv_stack.agents.common import require_at_least
-from huauv_stack.bba import BBA, BbaParams, nav_context  # noqa: F401  (nav_context: the trainer's)
+from huauv_stack.bba import BBA, BbaParams
 
 DEMONSTRATORS = ("bba", "bba-glide")
 

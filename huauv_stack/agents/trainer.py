@@ -40,8 +40,9 @@ from huauv_stack.agents.common import (
     package_versions,
     torch_load,
 )
-from huauv_stack.agents.imitation import ImitationConfig, make_demonstrator, nav_context, noisy
+from huauv_stack.agents.imitation import ImitationConfig, make_demonstrator, noisy
 from huauv_stack.agents.policy import POLICY_FILE
+from huauv_stack.bba import nav_context
 
 CHECKPOINT = "checkpoint.pt"
 CONFIG = "config.json"
