@@ -126,7 +126,7 @@ def main() -> int:
             f"![{r['scenario']} {r['task']} {r['policy']}](results/{loc}_{r['scenario']}_{r['task']}_"
             f"{r['policy'].split(':')[-1]}.png)" for r in rows
         )
-        from huauv_stack.evaluation import PAPER_TABLE_I
+        from huauv_stack.learn.evaluation import PAPER_TABLE_I
 
         verdict = ["| row | ours | paper | |", "| --- | --- | --- | --- |"]
         for r in rows:

@@ -27,7 +27,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from huauv_stack.evaluation import run_row  # noqa: E402
+from huauv_stack.learn.evaluation import run_row  # noqa: E402
 
 BUNDLED = ROOT / "huauv_stack" / "bundled"
 TASKS = ("air-water", "water-air")

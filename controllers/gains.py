@@ -1,7 +1,7 @@
 """Controller parameters in PX4's style: every field carries its unit, default, min and max, and
 construction validates them (a ValueError names the field and the reason).
 
-The air set starts from the authors' RotorS Lee-controller gains (DESIGN.md): position (4, 4, 6),
+The air set starts from the authors' RotorS Lee-controller gains (docs/design.md): position (4, 4, 6),
 velocity 4.7, attitude (2, 2.3, 0.15), angular rate (0.4, 0.52, 0.18). RotorS's position and
 velocity gains are forces (it divides by the mass to form an acceleration); its attitude and
 rate gains are torques (it divides them by the inertia "to make the tuning independent of the
@@ -18,61 +18,37 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from controllers.layout import Layout
+from controllers.parameters import param, validate
 from controllers.params import DEFAULT_VEHICLE, VehicleParams
-
-
-def _p(default, unit: str, lo: float, hi: float, doc: str):
-    """A parameter: default value with unit, bounds and a one-line description."""
-    return field(default=default, metadata={"unit": unit, "min": lo, "max": hi, "doc": doc})
-
-
-def _validate(obj) -> None:
-    for f in fields(obj):
-        if "unit" not in f.metadata:
-            continue
-        val = getattr(obj, f.name)
-        lo, hi = f.metadata["min"], f.metadata["max"]
-        vals = val if isinstance(val, tuple) else (val,)
-        if isinstance(f.default, tuple) and len(vals) != len(f.default):
-            raise ValueError(f"{type(obj).__name__}.{f.name}: {len(vals)} values, need {len(f.default)}")
-        for x in vals:
-            if isinstance(x, bool) or not isinstance(x, (int, float)):
-                raise ValueError(f"{type(obj).__name__}.{f.name}: {x!r} is not a number")
-            if not math.isfinite(x):
-                raise ValueError(f"{type(obj).__name__}.{f.name}: {x!r} is not finite")
-            if not lo <= x <= hi:
-                raise ValueError(
-                    f"{type(obj).__name__}.{f.name}: {x!r} outside [{lo}, {hi}] {f.metadata['unit']}"
-                )
 
 
 @dataclass(frozen=True)
 class GainSet:
     """The gains of one medium (air or water)."""
 
-    position_gain_npm: tuple[float, float, float] = _p(
+    position_gain_npm: tuple[float, float, float] = param(
         (4.0, 4.0, 6.0), "N/m", 0.0, 200.0, "k_x: force per metre of position error (world x, y, z)")
-    velocity_gain_nspm: tuple[float, float, float] = _p(
+    velocity_gain_nspm: tuple[float, float, float] = param(
         (4.7, 4.7, 4.7), "N s/m", 0.0, 200.0, "k_v: force per m/s of velocity error")
-    integral_gain_npms: tuple[float, float, float] = _p(
+    integral_gain_npms: tuple[float, float, float] = param(
         (1.0, 1.0, 1.0), "N/(m s)", 0.0, 100.0,
         "k_i: integral force rate per metre of position error (not in the authors' RotorS "
         "controller; removes the steady offset of a mean wind or a buoyancy error)")
-    attitude_gain_nmprad: tuple[float, float, float] = _p(
+    attitude_gain_nmprad: tuple[float, float, float] = param(
         (2.0, 2.3, 0.15), "N m/rad", 0.0, 50.0, "k_R: torque per unit attitude error (body)")
-    rate_gain_nmsprad: tuple[float, float, float] = _p(
+    rate_gain_nmsprad: tuple[float, float, float] = param(
         (0.4, 0.52, 0.18), "N m s/rad", 0.0, 20.0, "k_w: torque per rad/s of rate error (body)")
-    max_tilt_deg: float = _p(35.0, "deg", 1.0, 89.0, "tilt limit of the thrust axis")
-    velocity_tau_s: float = _p(
+    max_tilt_deg: float = param(35.0, "deg", 1.0, 89.0, "tilt limit of the thrust axis")
+    velocity_tau_s: float = param(
         0.5, "s", 0.02, 10.0, "time constant of the first-order velocity reference model")
-    tilt_ramp_force_n: float = _p(
+    tilt_ramp_force_n: float = param(
         0.0, "N", 0.0, 50.0,
         "vertical force below which the tilt authority ramps to zero (continuity of the thrust "
         "axis where a reversible thrust changes sign; 0 disables)")
-    max_yaw_rate_radps: float = _p(1.0, "rad/s", 0.01, 10.0, "yaw reference rate limit")
+    max_yaw_rate_radps: float = param(1.0, "rad/s", 0.01, 10.0, "yaw reference rate limit")
 
     def __post_init__(self) -> None:
-        _validate(self)
+        validate(self)
 
 
 AUTHORS_AIR_GAINS = GainSet()  # the authors' P/D gains, plus our small integral
@@ -122,18 +98,18 @@ class ControllerGains:
 
     air: GainSet = field(default=AUTHORS_AIR_GAINS)
     water: GainSet = field(default=DEFAULT_WATER_GAINS)
-    water_enter_fraction: float = _p(
+    water_enter_fraction: float = param(
         0.6, "1", 0.0, 1.0, "submerged fraction above which the water gains take over")
-    water_exit_fraction: float = _p(
+    water_exit_fraction: float = param(
         0.4, "1", 0.0, 1.0, "submerged fraction below which the air gains take over again")
-    position_leash_m: float = _p(
+    position_leash_m: float = param(
         0.5, "m", 0.01, 10.0, "largest position error per axis; the reference is dragged beyond")
-    yaw_leash_rad: float = _p(0.5, "rad", 0.01, math.pi, "largest yaw error; reference dragged")
-    integral_limit_n: float = _p(2.0, "N", 0.0, 50.0, "clamp of the integral force per axis")
-    air_thrust_floor_fraction: float = _p(
+    yaw_leash_rad: float = param(0.5, "rad", 0.01, math.pi, "largest yaw error; reference dragged")
+    integral_limit_n: float = param(2.0, "N", 0.0, 50.0, "clamp of the integral force per axis")
+    air_thrust_floor_fraction: float = param(
         0.1, "1", 0.0, 1.0, "least vertical force in air, as a fraction of weight (rotors spin "
         "forward only, and a thrust axis needs a thrust)")
-    reverse_hysteresis_n: float = _p(
+    reverse_hysteresis_n: float = param(
         0.2, "N", 0.0, 20.0, "vertical force past zero before a reversible thrust changes sign")
 
     @classmethod
@@ -145,7 +121,7 @@ class ControllerGains:
     def __post_init__(self) -> None:
         if not isinstance(self.air, GainSet) or not isinstance(self.water, GainSet):
             raise ValueError("ControllerGains.air and .water must be GainSet instances")
-        _validate(self)
+        validate(self)
         if not self.water_exit_fraction < self.water_enter_fraction:
             raise ValueError(
                 "ControllerGains: water_exit_fraction must be below water_enter_fraction "
@@ -157,18 +133,18 @@ class ControllerGains:
 class InputLimits:
     """What update() accepts; anything else is refused with a reason."""
 
-    max_abs_position_m: float = _p(1.0e4, "m", 1.0, 1.0e7, "|position| per axis")
-    max_speed_mps: float = _p(30.0, "m/s", 0.1, 1000.0, "|velocity| per axis of the state")
-    max_angular_rate_radps: float = _p(35.0, "rad/s", 0.1, 1000.0, "|body rate| per axis")
-    quat_norm_tol: float = _p(0.05, "1", 1e-9, 0.5, "allowed | |q| - 1 |")
-    max_setpoint_speed_mps: float = _p(3.0, "m/s", 0.01, 100.0, "|velocity setpoint| per axis")
-    max_setpoint_yaw_rate_radps: float = _p(3.0, "rad/s", 0.01, 100.0, "|yaw-rate setpoint|")
-    max_abs_yaw_rad: float = _p(100.0, "rad", 3.2, 1e6, "|absolute yaw setpoint| (wrapped)")
-    min_dt_s: float = _p(1.0e-4, "s", 1e-6, 1.0, "shortest time step")
-    max_dt_s: float = _p(0.1, "s", 1e-4, 10.0, "longest time step")
+    max_abs_position_m: float = param(1.0e4, "m", 1.0, 1.0e7, "|position| per axis")
+    max_speed_mps: float = param(30.0, "m/s", 0.1, 1000.0, "|velocity| per axis of the state")
+    max_angular_rate_radps: float = param(35.0, "rad/s", 0.1, 1000.0, "|body rate| per axis")
+    quat_norm_tol: float = param(0.05, "1", 1e-9, 0.5, "allowed | |q| - 1 |")
+    max_setpoint_speed_mps: float = param(3.0, "m/s", 0.01, 100.0, "|velocity setpoint| per axis")
+    max_setpoint_yaw_rate_radps: float = param(3.0, "rad/s", 0.01, 100.0, "|yaw-rate setpoint|")
+    max_abs_yaw_rad: float = param(100.0, "rad", 3.2, 1e6, "|absolute yaw setpoint| (wrapped)")
+    min_dt_s: float = param(1.0e-4, "s", 1e-6, 1.0, "shortest time step")
+    max_dt_s: float = param(0.1, "s", 1e-4, 10.0, "longest time step")
 
     def __post_init__(self) -> None:
-        _validate(self)
+        validate(self)
         if not self.min_dt_s < self.max_dt_s:
             raise ValueError("InputLimits: min_dt_s must be below max_dt_s")
 

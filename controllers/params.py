@@ -4,7 +4,7 @@ Frames: world is ENU-like with z up (MuJoCo's convention); body is x forward, y 
 (FLU). The MAVLink edge converts to NED/FRD; nothing else does.
 
 Values marked "authors" come from the HUAUV model the paper's authors published (RotorS/UUV
-Simulator description of the Drews-Jr et al. vehicle) and are quoted in DESIGN.md. Everything
+Simulator description of the Drews-Jr et al. vehicle) and are quoted in docs/design.md. Everything
 else is our estimate, with its reasoning on the line; see docs/physics.md for the long form.
 """
 

@@ -1,6 +1,6 @@
 """The companion computer's side of the link: find the autopilot, command it (modes, arming,
 message rates, parameters) with acknowledged retries, stream setpoints, and turn its telemetry
-back into sim.measurements messages for the EKF. Pure Python + numpy + pymavlink: no mujoco,
+back into controllers.measurements messages for the EKF. Pure Python + numpy + pymavlink: no mujoco,
 no torch, so it runs on a companion computer.
 
 Works against this project's SITL, ArduPilot (GUIDED) and PX4 (OFFBOARD): the mode numbers

@@ -20,6 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controllers.rotation import wrap_pi
+
 # ENU <-> NED is a symmetric permutation with a sign: its own inverse.
 _T_ENU_NED = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 _F_FLU_FRD = np.diag([1.0, -1.0, -1.0])
@@ -49,10 +51,6 @@ def yaw_enu_to_ned(yaw_enu: float) -> float:
 
 def yaw_ned_to_enu(yaw_ned: float) -> float:
     return wrap_pi(math.pi / 2 - yaw_ned)
-
-
-def wrap_pi(a: float) -> float:
-    return math.remainder(float(a), math.tau)
 
 
 def quat_to_rot(q) -> np.ndarray:
@@ -124,11 +122,6 @@ def quat_enu_from_attitude_ned(roll: float, pitch: float, yaw: float) -> np.ndar
     return rot_to_quat(rot_ned_frd_to_enu_flu(rot_from_euler_zyx(roll, pitch, yaw)))
 
 
-def yaw_enu_of_quat(q) -> float:
-    R = quat_to_rot(q)
-    return math.atan2(R[1, 0], R[0, 0])
-
-
 # --- geodetic: a local tangent plane at a fixed origin -------------------------------------------
 
 _WGS84_A = 6378137.0
@@ -171,7 +164,7 @@ class GeoOrigin:
 
 P_SURFACE_PA = 101325.0  # at the water surface
 RHO_AIR_BARO = 1.225  # linearised ISA near the surface (0.1 % over the 5 m of a tank)
-RHO_WATER_DEPTH = 1000.0  # fresh water (sim.noise tank profile); ArduSub's default is 1000 too
+RHO_WATER_DEPTH = 1000.0  # fresh water (controllers.noise tank profile); ArduSub's default is 1000 too
 G_PRESSURE = 9.80665
 
 

@@ -18,6 +18,7 @@ import zlib
 from dataclasses import dataclass, fields, replace
 
 from controllers.gains import ControllerGains, GainSet
+from controllers.parameters import is_param, param, validate
 
 _SET_CODES = {
     "position_gain_npm": "POS_P",
@@ -58,24 +59,27 @@ class ParamSpec:
 
 @dataclass(frozen=True)
 class BridgeParams:
-    """The guided-mode glue's own settings."""
+    """The guided-mode glue's own settings (controllers.parameters declarations)."""
 
-    setpoint_timeout_s: float = 3.0
-    max_speed_xy_mps: float = 1.0
-    max_speed_z_mps: float = 0.5
-    max_yaw_rate_radps: float = 1.5
-    position_p_gain_ps: float = 0.5
+    setpoint_timeout_s: float = param(
+        3.0, "s", 0.1, 60.0, "velocity setpoint timeout: stop and hold after this long without one (ArduPilot: 3 s)")
+    max_speed_xy_mps: float = param(1.0, "m/s", 0.05, 3.0, "horizontal speed limit of guided targets")
+    max_speed_z_mps: float = param(0.5, "m/s", 0.05, 3.0, "vertical speed limit of guided targets")
+    max_yaw_rate_radps: float = param(1.5, "rad/s", 0.05, 3.0, "yaw rate limit of guided targets")
+    position_p_gain_ps: float = param(
+        0.5, "1/s", 0.05, 5.0, "position target -> velocity gain (position targets in GUIDED)")
+
+    def __post_init__(self) -> None:
+        validate(self)
 
 
-_BRIDGE_SPECS = (
-    ("GUID_TIMEOUT", "s", "setpoint_timeout_s", 0.1, 60.0,
-     "velocity setpoint timeout: stop and hold after this long without one (ArduPilot: 3 s)"),
-    ("GUID_SPD_XY", "m/s", "max_speed_xy_mps", 0.05, 3.0, "horizontal speed limit of guided targets"),
-    ("GUID_SPD_Z", "m/s", "max_speed_z_mps", 0.05, 3.0, "vertical speed limit of guided targets"),
-    ("GUID_YAWR_MAX", "rad/s", "max_yaw_rate_radps", 0.05, 3.0, "yaw rate limit of guided targets"),
-    ("GUID_POS_P", "1/s", "position_p_gain_ps", 0.05, 5.0,
-     "position target -> velocity gain (position targets in GUIDED)"),
-)
+_BRIDGE_CODES = {
+    "setpoint_timeout_s": "GUID_TIMEOUT",
+    "max_speed_xy_mps": "GUID_SPD_XY",
+    "max_speed_z_mps": "GUID_SPD_Z",
+    "max_yaw_rate_radps": "GUID_YAWR_MAX",
+    "position_p_gain_ps": "GUID_POS_P",
+}
 
 
 def _code_of(field_name: str) -> str:
@@ -92,7 +96,7 @@ def _specs(gains: ControllerGains, bridge: BridgeParams) -> list[ParamSpec]:
         gs = getattr(gains, set_name)
         dflt = getattr(defaults, set_name)
         for f in fields(GainSet):
-            if "unit" not in f.metadata:
+            if not is_param(f):
                 continue
             code = prefix + _SET_CODES.get(f.name, _code_of(f.name))
             md = f.metadata
@@ -105,15 +109,16 @@ def _specs(gains: ControllerGains, bridge: BridgeParams) -> list[ParamSpec]:
                 out.append(ParamSpec(code, md["unit"], float(dv), md["min"], md["max"],
                                      f"{set_name}: {md['doc']}", ("gains", set_name, f.name, -1)))
     for f in fields(ControllerGains):
-        if "unit" not in f.metadata:
+        if not is_param(f):
             continue
         md = f.metadata
         out.append(ParamSpec("CTL_" + _SHARED_CODES.get(f.name, _code_of(f.name)), md["unit"],
                              float(getattr(defaults, f.name)), md["min"], md["max"], md["doc"],
                              ("gains", "", f.name, -1)))
-    bdef = BridgeParams()
-    for name, unit, key, lo, hi, doc in _BRIDGE_SPECS:
-        out.append(ParamSpec(name, unit, float(getattr(bdef, key)), lo, hi, doc, ("bridge", key)))
+    for f in fields(BridgeParams):
+        md = f.metadata
+        out.append(ParamSpec(_BRIDGE_CODES[f.name], md["unit"], float(f.default), md["min"], md["max"], md["doc"],
+                             ("bridge", f.name)))
     names = [s.name for s in out]
     if len(set(names)) != len(names) or max(len(n) for n in names) > MAX_NAME:
         raise ValueError(f"parameter names must be unique and at most {MAX_NAME} characters: {names}")

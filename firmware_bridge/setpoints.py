@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controllers.rotation import wrap_pi
 from firmware_bridge import frames
 
 FRAME_LOCAL_NED = 1
@@ -149,7 +150,7 @@ def decode_local_ned(msg, position_m, yaw_rad: float, limits: Limits) -> tuple[G
     yaw_t = rate_t = None
     if use_yaw:
         yaw_enu = -yaw if body else frames.yaw_ned_to_enu(yaw)
-        yaw_t = frames.wrap_pi(yaw_rad + yaw_enu) if body else yaw_enu
+        yaw_t = wrap_pi(yaw_rad + yaw_enu) if body else yaw_enu
     elif use_rate:
         rate_t = -yaw_rate  # about down -> about up
         if abs(rate_t) > limits.max_yaw_rate_radps:

@@ -40,6 +40,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from controllers.measurements import AttitudeSample, BaroReading, DepthReading, ImuSample, PositionFix, UsblFix
+from controllers.rotation import yaw_of_quat
 from controllers.types import VelocitySetpoint
 from firmware_bridge import frames, modes, telemetry
 from firmware_bridge.clock import Clock, SystemClock
@@ -47,7 +49,6 @@ from firmware_bridge.link import Link
 from firmware_bridge.params import HASH_CHECK, ParamStore
 from firmware_bridge.setpoints import GuidedTarget, Limits, decode_local_ned
 from sim.fast import ControllerHook
-from sim.measurements import AttitudeSample, BaroReading, DepthReading, ImuSample, PositionFix, UsblFix
 
 # MAVLink enums used here (common.xml)
 MAV_TYPE_QUADROTOR = 2
@@ -248,7 +249,7 @@ class SitlAutopilot:
         return not self._in_water() and not self.sim.in_contact()
 
     def _yaw(self) -> float:
-        return frames.yaw_enu_of_quat(self.sim.d.qpos[3:7])
+        return yaw_of_quat(self.sim.d.qpos[3:7])
 
     def statustext(self, severity: int, text: str) -> None:
         now = self.clock.monotonic()

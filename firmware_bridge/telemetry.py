@@ -1,5 +1,5 @@
 """Telemetry on the wire, both ways: the SITL encodes sim state and sensor messages into MAVLink,
-the companion decodes MAVLink back into sim.measurements messages (pure numpy, no mujoco).
+the companion decodes MAVLink back into controllers.measurements messages (pure numpy, no mujoco).
 
 | stack                         | MAVLink                                                      |
 | ---                           | ---                                                          |
@@ -27,8 +27,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controllers.beams import N_RANGES, RANGE_MAX_M
+from controllers.measurements import AttitudeSample, BaroReading, DepthReading, ImuSample, PositionFix, UsblFix
 from firmware_bridge import frames
-from sim.measurements import AttitudeSample, BaroReading, DepthReading, ImuSample, PositionFix, UsblFix
 
 UINT16_MAX = 65535
 GPS_FIX_NONE = 1
@@ -38,8 +39,6 @@ SENSOR_LASER = 0  # MAV_DISTANCE_SENSOR_LASER
 SENSOR_ULTRASOUND = 1  # MAV_DISTANCE_SENSOR_ULTRASOUND (acoustic: the sonar)
 FRAME_BODY_FRD = 12
 HIGHRES_FIELDS_ACC_GYRO = 0x3F
-N_RANGES = 20
-RANGE_MAX_M = 10.0
 
 
 def _f(x) -> float:
@@ -144,8 +143,8 @@ def distance_sensor(mav, t_s: float, ranges_m, kind: str, beam_az_flu_rad):
 @dataclass(frozen=True)
 class DecoderConfig:
     origin: frames.GeoOrigin = frames.GeoOrigin()
-    baro_sigma_m: float = 0.10  # sim.noise tank profile (MS5611 class)
-    depth_sigma_m: float = 0.005  # sim.noise tank profile (Bar30)
+    baro_sigma_m: float = 0.10  # controllers.noise tank profile (MS5611 class)
+    depth_sigma_m: float = 0.005  # controllers.noise tank profile (Bar30)
 
 
 def _finite(*xs) -> bool:
@@ -153,7 +152,7 @@ def _finite(*xs) -> bool:
 
 
 def decode_measurement(msg, cfg: DecoderConfig):
-    """One MAVLink message -> a sim.measurements message (or None if it is not one, or bad)."""
+    """One MAVLink message -> a controllers.measurements message (or None if it is not one, or bad)."""
     t = msg.get_type()
     try:
         if t == "HIGHRES_IMU":

@@ -1,6 +1,7 @@
 """The `huauv` command. Each subcommand lives in huauv_stack/commands/<name>.py with
-`add_parser(subparsers)` and `run(args) -> int`; modules are discovered, so adding a command
-touches no shared file. Heavy imports (mujoco, torch) happen inside run(), never at parse time.
+`add_parser(subparsers)` and `run(args) -> int`, listed in COMMANDS (imported statically, so the
+import-rule test sees every edge; docs/design.md). Heavy imports (mujoco, torch) happen inside
+run(), never at parse time.
 
 User errors (bad scenario files, bad arguments, bad input data) raise UserError or
 ScenarioError and print one line, with no traceback, and exit 2.
@@ -9,12 +10,12 @@ ScenarioError and print one line, with no traceback, and exit 2.
 from __future__ import annotations
 
 import argparse
-import importlib
-import pkgutil
 import sys
 
-from huauv_stack import commands
+from huauv_stack.commands import bench, check_scenario, demo, eval, export, fly, sitl, train
 from huauv_stack.errors import UserError
+
+COMMANDS = (bench, check_scenario, demo, eval, export, fly, sitl, train)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -23,10 +24,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Hybrid aerial-underwater vehicle stack: sim, control, EKF, RL navigation, MAVLink.",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    for info in sorted(pkgutil.iter_modules(commands.__path__), key=lambda i: i.name):
-        if info.name.startswith("_"):
-            continue
-        mod = importlib.import_module(f"huauv_stack.commands.{info.name}")
+    for mod in COMMANDS:
         mod.add_parser(sub)
     return parser
 

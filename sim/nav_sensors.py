@@ -1,7 +1,7 @@
 """IMU, attitude, positioning, USBL, depth and barometer models, each gated by its medium.
 
 Sampled on control ticks; every rate must divide the control rate (checked at construction).
-Noise values and their sources are in sim/noise.py.
+Noise values and their sources are in controllers/noise.py.
 """
 
 from __future__ import annotations
@@ -10,8 +10,7 @@ import math
 
 import numpy as np
 
-from controllers.params import GRAVITY_MPS2
-from sim.measurements import (
+from controllers.measurements import (
     AttitudeSample,
     BaroReading,
     DepthReading,
@@ -20,7 +19,8 @@ from sim.measurements import (
     PositionFix,
     UsblFix,
 )
-from sim.noise import NoiseProfile
+from controllers.noise import NoiseProfile
+from controllers.params import GRAVITY_MPS2
 
 _G_W = np.array([0.0, 0.0, -GRAVITY_MPS2])
 

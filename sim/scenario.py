@@ -1,4 +1,4 @@
-"""Scenario files: the TOML schema of DESIGN.md, loaded by name or path, validated strictly.
+"""Scenario files: the TOML schema of docs/design.md and docs/scenarios.md, loaded by name or path, validated strictly.
 
 Every error is a ScenarioError whose message names the file, the key and the reason, on one line.
 Geometry is world ENU-like, z up, metres.

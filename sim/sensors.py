@@ -18,11 +18,11 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from sim.beams import (  # noqa: F401  (re-exported: the geometry lives in the pure module)
+from controllers.beams import (  # noqa: F401  (re-exported: the geometry lives in the pure module)
     LIDAR_BEAMS,
     LIDAR_FOV_DEG,
     LIDAR_OBS_IDX,
-    OBS_BEAMS,
+    N_RANGES,
     SONAR_BEAMS,
     SONAR_BINS,
     SONAR_ELEV_DEG,
@@ -32,8 +32,8 @@ from sim.beams import (  # noqa: F401  (re-exported: the geometry lives in the p
     beam_angles_rad,
     reduce_to_obs,
 )
+from controllers.noise import RangeNoise
 from sim.model import RAY_GROUPS
-from sim.noise import RangeNoise
 
 
 def _planar_dirs(n: int, fov_deg: float) -> np.ndarray:
@@ -85,7 +85,7 @@ class RangeSensors:
         self._lidar_full = _RayBuffers.make(full)
         self._lidar_obs = _RayBuffers.make(full[LIDAR_OBS_IDX])
         self._sonar_full = _RayBuffers.make(_sonar_dirs(SONAR_BEAMS))
-        self._sonar_obs = _RayBuffers.make(_sonar_dirs(OBS_BEAMS))
+        self._sonar_obs = _RayBuffers.make(_sonar_dirs(N_RANGES))
 
     # -- ray casting ---------------------------------------------------------------------
     def _cast(self, d: mujoco.MjData, site: int, buf: _RayBuffers, cutoff: float, normals: bool):

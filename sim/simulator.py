@@ -22,16 +22,16 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from controllers.measurements import Measurement
+from controllers.noise import NoiseProfile, profile
 from controllers.params import DEFAULT_VEHICLE, RHO_AIR_KGPM3, VehicleParams
 from controllers.types import RotorCommand, VehicleState
 from sim import medium
 from sim.fast import hook as fast_hook
 from sim.fast import loader as fast
 from sim.fast import nav as fast_nav
-from sim.measurements import Measurement
 from sim.model import PHYSICS_DT_S, build_model
 from sim.nav_sensors import NavSensors
-from sim.noise import NoiseProfile, profile
 from sim.scenario import Scenario
 from sim.sensors import RangeSensors, reduce_to_obs
 

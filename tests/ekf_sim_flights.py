@@ -1,5 +1,5 @@
 """Flights in the real simulator for the EKF tests (MuJoCo sim, geometric controller, nav
-sensors with a sim.noise profile), the filter fed through `EkfLocalizer` as the env feeds it.
+sensors with a controllers.noise profile), the filter fed through `EkfLocalizer` as the env feeds it.
 
 The guidance flies straight at each waypoint at the task's speed limit (0.25 m/s) on the true
 position, yaw along the track: the filter is under test here, not the navigator, so its errors
@@ -56,9 +56,9 @@ def fly(
     depth, barometer) for dropout_s from the moment the vehicle first passes below that height:
     returns (nominal, dropped)."""
     from controllers.geometric import GeometricController
+    from controllers.measurements import AttitudeSample, ImuSample
     from controllers.types import VelocitySetpoint
-    from huauv_stack.ekf.localizer import EkfLocalizer
-    from sim.measurements import AttitudeSample, ImuSample
+    from huauv_stack.learn.localization import EkfLocalizer
     from sim.scenario import load_scenario
     from sim.simulator import SimConfig, Simulator
 

@@ -7,8 +7,8 @@ import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from huauv_stack.agents import algo_module, make_agent
-from huauv_stack.agents.common import ReplayBuffer
+from huauv_stack.learn.agents import algo_module, make_agent
+from huauv_stack.learn.agents.common import ReplayBuffer
 
 torch.set_num_threads(1)
 D, A = 26, 3

@@ -24,9 +24,9 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-import sim.env  # noqa: F401  registers huauv/Nav-v0
-from huauv_stack.agents import load_policy
-from huauv_stack.agents.trainer import RunSpec, train
+import huauv_stack.learn.env  # noqa: F401  registers huauv/Nav-v0
+from huauv_stack.learn.agents import load_policy
+from huauv_stack.learn.trainer import RunSpec, train
 
 torch.set_num_threads(1)
 

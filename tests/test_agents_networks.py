@@ -4,9 +4,9 @@ gradients); train_every spaces the gradient steps."""
 import numpy as np
 import torch
 
-from huauv_stack.agents import algo_module, make_agent
-from huauv_stack.agents.common import ReplayBuffer
-from huauv_stack.agents.networks import Actor, Critic
+from huauv_stack.learn.agents import algo_module, make_agent
+from huauv_stack.learn.agents.common import ReplayBuffer
+from huauv_stack.learn.agents.networks import Actor, Critic
 
 torch.set_num_threads(1)
 

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 import torch
 
-from huauv_stack.agents import algo_module, load_policy, make_agent
-from huauv_stack.agents.common import ReplayBuffer, atomic_torch_save, atomic_write_bytes, torch_load
-from huauv_stack.agents.policy import POLICY_FILE, save_policy
+from huauv_stack.companion.policy import POLICY_FILE
+from huauv_stack.learn.agents import algo_module, load_policy, make_agent
+from huauv_stack.learn.agents.common import ReplayBuffer, atomic_torch_save, atomic_write_bytes, save_policy, torch_load
 
 torch.set_num_threads(1)
 D, A = 26, 3

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 import torch
 
-from huauv_stack.agents import ALGOS, algo_module, make_agent
-from huauv_stack.agents.common import ReplayBuffer, policy_freq, soft_update
-from huauv_stack.agents.networks import Critic
+from huauv_stack.learn.agents import ALGOS, algo_module, make_agent
+from huauv_stack.learn.agents.common import ReplayBuffer, policy_freq, soft_update
+from huauv_stack.learn.agents.networks import Critic
 
 torch.set_num_threads(1)
 D, A = 26, 3

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from huauv_stack.bba import BBA, NavContext
-from sim.env import NavEnv
+from huauv_stack.companion.bba import BBA, NavContext
+from huauv_stack.learn.env import NavEnv
 
 
 @pytest.mark.parametrize("task", ["air-water", "water-air"])
@@ -26,8 +26,8 @@ def test_glide_variant_ignores_altitude_is_memoryless_and_is_faster_air_to_water
     """bba-glide's decisions come from the observation alone (the altitude in the context
     changes nothing, and it keeps no state), and gliding down on the way beats level flight
     then descent."""
-    from huauv_stack.bba import BbaParams
-    from huauv_stack.evaluation import run_row
+    from huauv_stack.companion.bba import BbaParams
+    from huauv_stack.learn.evaluation import run_row
 
     glide = BBA(BbaParams(glide=True))
     env = NavEnv(scenario="env1", task="air-water")

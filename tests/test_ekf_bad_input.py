@@ -12,10 +12,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from huauv_stack.ekf import EkfParams, RelativeEkf, predict, update
-from huauv_stack.ekf import _generated as gen
-from huauv_stack.ekf.synthetic import run_filter, synthetic_flight
-from sim.measurements import (
+from controllers.measurements import (
     AttitudeSample,
     BaroReading,
     DepthReading,
@@ -23,6 +20,9 @@ from sim.measurements import (
     PositionFix,
     UsblFix,
 )
+from huauv_stack.companion.ekf import EkfParams, RelativeEkf, predict, update
+from huauv_stack.companion.ekf import _generated as gen
+from huauv_stack.companion.ekf.synthetic import run_filter, synthetic_flight
 
 NAN = float("nan")
 

@@ -1,5 +1,5 @@
 """NEES / NIS consistency over 50 seeded synthetic air -> water -> air flights (noise drawn from
-the sim.noise profiles), Bar-Shalom's N-run test: at each sampled time the NEES averaged over the
+the controllers.noise profiles), Bar-Shalom's N-run test: at each sampled time the NEES averaged over the
 runs is chi-square(N n) / N if the filter is consistent; its average over the flight must lie
 inside the two-sided 95 % bounds of that distribution, and so must the run-averaged NIS of every
 aiding source."""
@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
-from huauv_stack.ekf import EkfParams, RelativeEkf
-from huauv_stack.ekf.synthetic import run_filter, synthetic_flight
+from huauv_stack.companion.ekf import EkfParams, RelativeEkf
+from huauv_stack.companion.ekf.synthetic import run_filter, synthetic_flight
 
 N_RUNS = 50
 SAMPLE_EVERY = 100  # IMU steps: 1 Hz at the tank profile's 100 Hz IMU

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from scipy.stats import norm
 
-from huauv_stack.ekf import EkfParams, RelativeEkf
-from huauv_stack.ekf.synthetic import run_filter, synthetic_flight
-from sim.measurements import BaroReading, DepthReading, ImuSample, PositionFix, UsblFix
+from controllers.measurements import BaroReading, DepthReading, ImuSample, PositionFix, UsblFix
+from huauv_stack.companion.ekf import EkfParams, RelativeEkf
+from huauv_stack.companion.ekf.synthetic import run_filter, synthetic_flight
 
 N_RUNS = 20
 CROSSING_S = 10.91  # where the default route's z passes through the surface

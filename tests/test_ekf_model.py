@@ -12,8 +12,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from huauv_stack.ekf import _generated as gen
-from huauv_stack.ekf import model
+from huauv_stack.companion.ekf import _generated as gen
+from huauv_stack.companion.ekf import model
 
 FUNS = {f.name(): f for f, _ in model.functions()}
 
@@ -25,7 +25,7 @@ def _rand_quat(rng):
 
 def test_generated_file_is_fresh():
     assert model.GENERATED_PATH.read_text() == model.generate(), (
-        "huauv_stack/ekf/_generated.py is stale: run python -m huauv_stack.ekf.model"
+        "huauv_stack/companion/ekf/_generated.py is stale: run python -m huauv_stack.companion.ekf.model"
     )
 
 
@@ -113,7 +113,7 @@ def test_yaw_of_quat():
 
 
 def test_printer_refuses_unknown_operations():
-    from huauv_stack.ekf.codegen import function_source
+    from huauv_stack.companion.ekf.codegen import function_source
 
     x = ca.SX.sym("x")
     with pytest.raises(NotImplementedError):
@@ -123,7 +123,7 @@ def test_printer_refuses_unknown_operations():
 def test_runtime_imports_no_casadi_mujoco_torch():
     code = (
         "import sys\n"
-        "import huauv_stack.ekf, huauv_stack.benches.ekf\n"
+        "import huauv_stack.companion.ekf, huauv_stack.benches.ekf\n"
         "bad = [m for m in sys.modules if m.split('.')[0] in ('casadi', 'mujoco', 'torch')]\n"
         "print(','.join(bad))\n"
     )

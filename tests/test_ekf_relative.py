@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
-from huauv_stack.ekf import EkfParams, RelativeEkf, relative_target
-from huauv_stack.ekf import _generated as gen
-from huauv_stack.ekf.synthetic import synthetic_flight
-from sim.measurements import ImuSample
+from controllers.measurements import ImuSample
+from huauv_stack.companion.ekf import EkfParams, RelativeEkf, relative_target
+from huauv_stack.companion.ekf import _generated as gen
+from huauv_stack.companion.ekf.synthetic import synthetic_flight
 
 
 def _values(p, yaw, t):

@@ -51,7 +51,7 @@ def test_accel_bias_estimated(flights):
 def test_env_runs_with_ekf_localization():
     """huauv/Nav-v0 with localization="ekf": the observation's target values come from the
     filter, which tracks the truth; success is still judged on the truth."""
-    from sim.env import NavEnv
+    from huauv_stack.learn.env import NavEnv
 
     env = NavEnv(scenario="env1", task="air-water", localization="ekf")
     obs, info = env.reset(seed=3)

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-import sim.env  # noqa: F401  (registers huauv/Nav-v0)
-from sim.env import NavEnv, make_vec_env
-from sim.observation import ActionError
+import huauv_stack.learn.env  # noqa: F401  (registers huauv/Nav-v0)
+from huauv_stack.companion.observation import ActionError
+from huauv_stack.learn.env import NavEnv, make_vec_env
 
 
 @pytest.mark.parametrize("scenario", ["env1", "env2"])

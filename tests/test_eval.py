@@ -7,7 +7,7 @@ import sys
 import pytest
 
 from huauv_stack.errors import UserError
-from huauv_stack.evaluation import run_row
+from huauv_stack.learn.evaluation import run_row
 
 FIELDS = {
     "scenario", "task", "policy", "trials", "successes", "collisions", "timeouts", "t_air_mean",

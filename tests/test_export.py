@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 import torch
 
-from huauv_stack.agents import algo_module, load_policy, make_agent
-from huauv_stack.agents.common import ReplayBuffer
-from huauv_stack.commands.export import export_onnx, load_source
-from huauv_stack.onnx_policy import OnnxPolicy
-from sim import observation as ob
+from huauv_stack.companion import observation as ob
+from huauv_stack.companion.onnx_policy import OnnxPolicy
+from huauv_stack.learn.agents import algo_module, load_policy, make_agent
+from huauv_stack.learn.agents.common import ReplayBuffer
+from huauv_stack.learn.export import export_onnx, load_source
 
 torch.set_num_threads(1)
 ROOT = Path(__file__).resolve().parents[1]
@@ -33,8 +33,8 @@ TOL = 1e-5
 def recorded():
     """Two episodes of real observations: the BBA flying env1 air-water and water-air with the
     EKF, wind and sensor noise (what a policy sees in evaluation)."""
-    from huauv_stack.bba import BBA, NavContext
-    from sim.env import NavEnv
+    from huauv_stack.companion.bba import BBA, NavContext
+    from huauv_stack.learn.env import NavEnv
 
     episodes = []
     for task, seed in (("air-water", 0), ("water-air", 1)):
@@ -135,7 +135,7 @@ def test_history_is_the_numpy_policys_window(tmp_path, recorded):
 def test_trained_run_checkpoint_and_policy_file_export_alike(tmp_path, recorded):
     """A real training run (runs/sac-lstm or runs/td3-lstm, copied: training may be writing it):
     the checkpoint, loaded through the agents' API, and its exported ONNX agree to 1e-5."""
-    from huauv_stack.agents.common import torch_load
+    from huauv_stack.learn.agents.common import torch_load
 
     src = next((ROOT / "runs" / n for n in ("sac-lstm", "td3-lstm") if (ROOT / "runs" / n / "checkpoint.pt").is_file()),
                None)
@@ -150,7 +150,7 @@ def test_trained_run_checkpoint_and_policy_file_export_alike(tmp_path, recorded)
     export_onnx(params, meta, tmp_path / "run.onnx", check_windows=16)
     saved = json.loads((run / "config.json").read_text())
     mod = algo_module(saved["algo"])
-    from huauv_stack.agents.common import config_from_dict
+    from huauv_stack.learn.agents.common import config_from_dict
 
     agent = mod.Agent(26, 3, config_from_dict(mod.Config, saved["config"]), max_steps=saved["max_steps"], seed=0,
                       obs_low=ob.OBS_LOW, obs_high=ob.OBS_HIGH)
@@ -170,7 +170,7 @@ class _Block:
             raise ImportError('blocked: ' + name)
 sys.meta_path.insert(0, _Block())
 import numpy as np
-from huauv_stack.onnx_policy import OnnxPolicy
+from huauv_stack.companion.onnx_policy import OnnxPolicy
 z = np.load(sys.argv[2])
 pol = OnnxPolicy(sys.argv[1])
 worst = 0.0

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from sim.measurements import BaroReading, DepthReading, ImuSample, PositionFix, UsblFix
+from controllers.measurements import BaroReading, DepthReading, ImuSample, PositionFix, UsblFix
 from sim.sensors import LIDAR_BEAMS, LIDAR_OBS_IDX, SONAR_BEAMS, SONAR_BINS, reduce_to_obs
 from sim.simulator import SimConfig, Simulator
 

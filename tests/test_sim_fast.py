@@ -267,9 +267,9 @@ def test_motor_constants_are_the_reference_expressions(env1):
 @pytest.mark.parametrize("control_hz", [100.0, 500.0])
 def test_batch_nav_sampling_is_tick_by_tick_sampling(control_hz):
     """sim.fast.nav.sample_batch == NavSensors.sample per tick: same messages, same stream."""
+    from controllers.noise import profile
     from sim.fast.nav import sample_batch
     from sim.nav_sensors import NavSensors
-    from sim.noise import profile
 
     rng = np.random.default_rng(0)
     n = 250

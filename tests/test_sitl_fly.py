@@ -1,7 +1,7 @@
 """`huauv fly` against `huauv sitl`: two real processes over loopback UDP.
 
 - a full mission (BBA, env1 air-water) reaches the target, reported beside the in-process
-  evaluation of the same policy (sim/env.py, the same EKF);
+  evaluation of the same policy (huauv_stack/learn/env.py, the same EKF);
 - Ctrl-C leaves the vehicle holding (LOITER, still armed in the air);
 - the navigator runs with mujoco and torch made unimportable (a numpy policy file).
 """
@@ -61,7 +61,7 @@ def test_fly_mission_env1_air_water_reaches_target_and_matches_in_process(tmp_pa
     tr = np.load(trace)["trace"]
     assert len(tr) == m["steps"] + 1 and np.allclose(np.diff(tr[:, 0]), 0.2, atol=1e-6)  # a step per 0.2 s
 
-    from huauv_stack.evaluation import run_trial
+    from huauv_stack.learn.evaluation import run_trial
 
     inproc = run_trial("bba", "env1", "air-water", 0, "ekf")
     in_total = inproc.t_air_s + inproc.t_water_s
@@ -118,7 +118,7 @@ sys.exit(code)
 
 
 def test_fly_runs_without_mujoco_and_torch(tmp_path):
-    from huauv_stack.agents.policy import save_policy
+    from huauv_stack.learn.agents.common import save_policy
 
     rng = np.random.default_rng(0)
     h = 32

@@ -13,8 +13,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from huauv_stack.bba import BBA, NavContext
-from huauv_stack.supervisor import (
+from huauv_stack.companion.bba import BBA, NavContext
+from huauv_stack.companion.supervisor import (
     FAULT_KINDS,
     HOLD_ACTION,
     FaultyPolicy,
@@ -64,7 +64,7 @@ def test_params_have_units_bounds_and_are_validated():
     q = P.with_overrides(["recover_s=4", "max_policy_faults=5"])
     assert q.recover_s == 4.0 and q.max_policy_faults == 5 and P.recover_s == 2.0
     for bad in (["nope=1"], ["recover_s"], ["recover_s=fast"], ["max_policy_faults=1.5"]):
-        with pytest.raises(ValueError, match="supervisor parameter"):
+        with pytest.raises(ValueError, match="SupervisorParams"):
             P.with_overrides(bad)
 
 
@@ -338,7 +338,7 @@ def test_supervisor_imports_without_torch_mujoco_or_gymnasium():
     code = ("import sys\nclass B:\n    def find_spec(self, name, path=None, target=None):\n"
             "        if name.split('.')[0] in ('torch', 'mujoco', 'gymnasium'):\n"
             "            raise ImportError('blocked: ' + name)\nsys.meta_path.insert(0, B())\n"
-            "import huauv_stack.supervisor, huauv_stack.onnx_policy, huauv_stack.bba\n")
+            "import huauv_stack.companion.supervisor, huauv_stack.companion.onnx_policy, huauv_stack.companion.bba\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
                        cwd=Path(__file__).resolve().parents[1])
     assert r.returncode == 0, r.stderr

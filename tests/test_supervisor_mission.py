@@ -1,4 +1,4 @@
-"""The supervisor in closed loop on the real env (sim.env.NavEnv: MuJoCo physics, the EKF, wind
+"""The supervisor in closed loop on the real env (huauv_stack.learn.env.NavEnv: MuJoCo physics, the EKF, wind
 and sensor noise): a learned policy made to fail mid-mission (failure injection: it starts
 answering NaN, raising, out of range or the wrong shape) is replaced by the BBA on that very step
 and the mission still ends at the target; a policy flying into a column is taken over before
@@ -16,11 +16,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from huauv_stack.agents.policy import load_policy, save_policy
-from huauv_stack.bba import BBA, NavContext
-from huauv_stack.supervisor import FaultyPolicy, Mode, SupervisedPolicy, SupervisorParams
-from sim import observation as ob
-from sim.env import NavEnv
+from huauv_stack.companion import observation as ob
+from huauv_stack.companion.bba import BBA, NavContext
+from huauv_stack.companion.policy import load_policy
+from huauv_stack.companion.supervisor import FaultyPolicy, Mode, SupervisedPolicy, SupervisorParams
+from huauv_stack.learn.agents.common import save_policy
+from huauv_stack.learn.env import NavEnv
 
 P = SupervisorParams()
 

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 import torch
 
-from huauv_stack.agents import ALGOS, algo_module, load_policy
-from huauv_stack.agents.common import torch_load
 from huauv_stack.cli import main
+from huauv_stack.learn.agents import ALGOS, algo_module, load_policy
+from huauv_stack.learn.agents.common import torch_load
 
 torch.set_num_threads(1)
 

@@ -4,9 +4,9 @@ import json
 
 import torch
 
-from huauv_stack.agents.common import torch_load
-from huauv_stack.agents.trainer import DEMO_EPISODE_BASE
 from huauv_stack.cli import main
+from huauv_stack.learn.agents.common import torch_load
+from huauv_stack.learn.trainer import DEMO_EPISODE_BASE
 
 torch.set_num_threads(1)
 

@@ -7,13 +7,12 @@ import numpy as np
 import pytest
 import torch
 
-from huauv_stack.agents import algo_module
-from huauv_stack.agents.common import ReplayBuffer, torch_load
-from huauv_stack.agents.imitation import ImitationConfig, make_demonstrator
-from huauv_stack.agents.trainer import DEMO_EPISODE_BASE, episode_seed, prefill_with_demonstrations
-from huauv_stack.bba import nav_context
 from huauv_stack.cli import main
-from sim.env import NavEnv
+from huauv_stack.learn.agents import algo_module
+from huauv_stack.learn.agents.common import ReplayBuffer, torch_load
+from huauv_stack.learn.env import NavEnv, nav_context
+from huauv_stack.learn.imitation import ImitationConfig, make_demonstrator
+from huauv_stack.learn.trainer import DEMO_EPISODE_BASE, episode_seed, prefill_with_demonstrations
 
 torch.set_num_threads(1)
 

@@ -6,8 +6,8 @@ import csv
 import pytest
 import torch
 
-from huauv_stack.agents.common import torch_load
 from huauv_stack.cli import main
+from huauv_stack.learn.agents.common import torch_load
 
 ray = pytest.importorskip("ray")
 torch.set_num_threads(1)

@@ -11,9 +11,9 @@ import time
 import pytest
 import torch
 
-from huauv_stack.agents import ALGOS
-from huauv_stack.agents.common import torch_load
-from huauv_stack.agents.trainer import RunSpec, train
+from huauv_stack.learn.agents import ALGOS
+from huauv_stack.learn.agents.common import torch_load
+from huauv_stack.learn.trainer import RunSpec, train
 
 torch.set_num_threads(1)
 

@@ -11,11 +11,11 @@ from __future__ import annotations
 import statistics
 import time
 
-from huauv_stack.ekf.filter import RelativeEkf
-from huauv_stack.ekf.params import EkfParams
-from huauv_stack.ekf.synthetic import synthetic_flight
-from sim.measurements import AttitudeSample, BaroReading, DepthReading, ImuSample
-from sim.noise import profile
+from controllers.measurements import AttitudeSample, BaroReading, DepthReading, ImuSample
+from controllers.noise import profile
+from huauv_stack.companion.ekf.filter import RelativeEkf
+from huauv_stack.companion.ekf.params import EkfParams
+from huauv_stack.companion.ekf.synthetic import synthetic_flight
 
 
 def _timed_pass(messages, params) -> dict[str, list[float]]:

@@ -1,6 +1,6 @@
 """Cost of one LSTM policy step (one 0.2 s navigation step's act(obs)) on one thread, in the
 three runtimes a policy has: torch (the training agent's deterministic act), onnxruntime (the
-exported model, huauv_stack.onnx_policy) and numpy (huauv_stack.agents.policy).
+exported model, huauv_stack.companion.onnx_policy) and numpy (huauv_stack.companion.policy).
 
 The policy is TD3-LSTM at the default (paper) sizes in the default recurrent mode: a 128-unit
 LSTM over the last 8 observations, a 256 dense layer, 3 outputs; its weights are a fresh
@@ -37,10 +37,10 @@ def _time_steps(reset, act, episodes: list[np.ndarray]) -> tuple[list[float], np
 def run(quick: bool = False) -> dict:
     import torch
 
-    from huauv_stack.agents import load_policy, make_agent
-    from huauv_stack.commands.export import export_onnx, load_source
-    from huauv_stack.onnx_policy import OnnxPolicy
-    from sim import observation as ob
+    from huauv_stack.companion import observation as ob
+    from huauv_stack.companion.onnx_policy import OnnxPolicy
+    from huauv_stack.learn.agents import load_policy, make_agent
+    from huauv_stack.learn.export import export_onnx, load_source
 
     torch.set_num_threads(1)
     agent = make_agent("td3-lstm", ob.OBS_DIM, ob.ACT_DIM, max_steps=10**6, seed=0, obs_low=ob.OBS_LOW,

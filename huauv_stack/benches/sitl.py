@@ -53,13 +53,14 @@ class _Sitl:
 
 
 def mission_speedup() -> dict:
-    from huauv_stack.commands.fly import Navigator, PolicyAdapter
+    from huauv_stack.companion.loader import load_nav_policy
+    from huauv_stack.companion.navigator import Navigator
     from sim.scenario import load_scenario
 
     target = load_scenario("env1").task("air-water").target
     s = _Sitl("max")
     try:
-        nav = Navigator(s.v, PolicyAdapter("bba"), target, 0.0, "tank", "angle", 500, 1.0, 5.0)
+        nav = Navigator(s.v, load_nav_policy("bba"), target, 0.0, "tank", "angle", 500, 1.0, 5.0)
         r = nav.run()
     finally:
         s.close()

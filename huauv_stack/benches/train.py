@@ -58,9 +58,9 @@ def run(quick: bool = False) -> dict:
     import gymnasium as gym
     import torch
 
-    import sim.env  # noqa: F401  registers huauv/Nav-v0
-    from huauv_stack.agents import ALGOS, make_agent
-    from huauv_stack.agents.common import ReplayBuffer
+    import huauv_stack.learn.env  # noqa: F401  registers huauv/Nav-v0
+    from huauv_stack.learn.agents import ALGOS, make_agent
+    from huauv_stack.learn.agents.common import ReplayBuffer
 
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
@@ -87,7 +87,7 @@ def run(quick: bool = False) -> dict:
                 "mode": getattr(agent.cfg, "mode", "mlp"),
             }
             if algo.endswith("lstm"):
-                from huauv_stack.agents import algo_module
+                from huauv_stack.learn.agents import algo_module
 
                 single = make_agent(algo, od, ad, algo_module(algo).Config(mode="single"),
                                     max_steps=EPISODES * STEPS_PER_EPISODE, seed=0,

@@ -6,10 +6,7 @@ medians over repeats, measured in this process on one core.
 
 from __future__ import annotations
 
-import importlib
 import json
-
-from huauv_stack.errors import UserError
 
 NAMES = ("sim", "controller", "ekf", "policy", "train", "sitl")
 
@@ -23,12 +20,9 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    try:
-        mod = importlib.import_module(f"huauv_stack.benches.{args.name}")
-    except ModuleNotFoundError as err:
-        if err.name == f"huauv_stack.benches.{args.name}":
-            raise UserError(f"benchmark {args.name!r} is not built yet") from None
-        raise
+    from huauv_stack.benches import controller, ekf, policy, sim, sitl, train
+
+    mod = {"sim": sim, "controller": controller, "ekf": ekf, "policy": policy, "train": train, "sitl": sitl}[args.name]
     result = mod.run(quick=args.quick)
     if args.json:
         print(json.dumps(result))

@@ -35,14 +35,14 @@ def add_parser(sub) -> None:
 
 
 def _default_policy() -> str:
-    from huauv_stack.agents.policy import POLICY_FILE
-    from huauv_stack.evaluation import BUNDLED_DIR
+    from huauv_stack.companion.loader import BUNDLED_DIR
+    from huauv_stack.companion.policy import POLICY_FILE
 
     return "bundled:sac-lstm" if (BUNDLED_DIR / "sac-lstm" / POLICY_FILE).exists() else "bba"
 
 
 def _plot(legs: list[dict], scenario: str, out: Path) -> list[Path]:
-    from huauv_stack import evaluation as ev
+    from huauv_stack.learn import evaluation as ev
 
     paths = []
     for leg in legs:

@@ -1,4 +1,4 @@
-"""`huauv eval`: the paper's evaluation protocol (see huauv_stack/evaluation.py)."""
+"""`huauv eval`: the paper's evaluation protocol (see huauv_stack/learn/evaluation.py)."""
 
 from __future__ import annotations
 
@@ -28,7 +28,7 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    from huauv_stack import evaluation as ev
+    from huauv_stack.learn import evaluation as ev
 
     if args.table:
         return _table(args, ev)

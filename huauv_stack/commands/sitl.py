@@ -41,7 +41,7 @@ def add_parser(sub) -> None:
                    help="wall seconds lockstep waits for a stamped setpoint before running free (default 3)")
     p.add_argument("--sysid", type=int, default=1, help="MAVLink system id (default 1)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--noise", default="tank", help="sensor noise profile (sim.noise)")
+    p.add_argument("--noise", default="tank", help="sensor noise profile (controllers.noise)")
     p.add_argument("--wind", action="store_true", help="OU wind gusts in air")
     p.add_argument("--control-hz", type=float, default=100.0, help="inner loop rate (divides 500)")
     p.add_argument("--duration", type=float, default=None, metavar="S",
@@ -66,10 +66,10 @@ def run(args) -> int:
     if args.duration is not None and not args.duration > 0:
         raise UserError("--duration must be positive")
 
+    from controllers.noise import profile
     from firmware_bridge.link import Link
     from firmware_bridge.sitl import SitlAutopilot, SitlConfig
     from firmware_bridge.telemetry import RangeLayout
-    from sim.noise import profile
     from sim.scenario import load_scenario
     from sim.sensors import beam_angles_rad
     from sim.simulator import SimConfig, Simulator

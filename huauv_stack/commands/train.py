@@ -8,7 +8,7 @@
 [agent] table), the env's options ([env] table: reward, wind, goal_max_distance_m,
 max_steps, randomize_scenarios, ...) and learning from the demonstrator ([imitation] table:
 demonstrator, action_noise, bc_steps, bc_weight, q_weight, dagger; see
-huauv_stack/agents/imitation.py). The run folder's config.json records all of it.
+huauv_stack/learn/imitation.py). The run folder's config.json records all of it.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from pathlib import Path
 
 from huauv_stack.errors import UserError
 
-ALGOS = ("td3-lstm", "sac-lstm", "ddpg-mlp", "sac-mlp")  # = huauv_stack.agents.ALGOS (no import at parse time)
+ALGOS = ("td3-lstm", "sac-lstm", "ddpg-mlp", "sac-mlp")  # = huauv_stack.learn.agents.ALGOS (no import at parse time)
 DEFAULT_EPISODES = 1500  # the paper's
 DEFAULT_CHECKPOINT_EVERY = 50
 
@@ -77,8 +77,8 @@ def _read_config_file(path: str) -> tuple[dict, dict, dict]:
 
 def _imitation(values: dict, source: str) -> dict:
     """The [imitation] table, checked and completed with its defaults ({} when not given)."""
-    from huauv_stack.agents.common import config_from_dict, config_to_dict
-    from huauv_stack.agents.imitation import ImitationConfig
+    from huauv_stack.learn.agents.common import config_from_dict, config_to_dict
+    from huauv_stack.learn.imitation import ImitationConfig
 
     if not values:
         return {}
@@ -91,7 +91,7 @@ def _imitation(values: dict, source: str) -> dict:
 def _check_env_kwargs(kwargs: dict, source: str) -> None:
     from dataclasses import fields
 
-    from sim.env import NavConfig
+    from huauv_stack.learn.env import NavConfig
 
     known = {f.name for f in fields(NavConfig)}
     bad = sorted(set(kwargs) - known)
@@ -107,8 +107,8 @@ def _positive(name: str, v: int | None) -> None:
 def build_spec(args):
     """The RunSpec for args: from the flags for a new run, from OUT/config.json on --resume
     (flags given with --resume must agree with the saved run)."""
-    from huauv_stack.agents.common import config_from_dict, config_to_dict
-    from huauv_stack.agents.trainer import CONFIG, RunSpec, read_spec
+    from huauv_stack.learn.agents.common import config_from_dict, config_to_dict
+    from huauv_stack.learn.trainer import CONFIG, RunSpec, read_spec
 
     _positive("--episodes", args.episodes)
     _positive("--checkpoint-every", args.checkpoint_every)
@@ -129,7 +129,7 @@ def build_spec(args):
                 raise UserError(f"--resume: --{k} {v} differs from the saved run's {env_kwargs.get(k)} "
                                 f"in {out / CONFIG}")
         if args.config:
-            from huauv_stack.agents import algo_module
+            from huauv_stack.learn.agents import algo_module
 
             try:
                 cfg = config_to_dict(config_from_dict(algo_module(saved["algo"]).Config, agent_over, args.config))
@@ -147,7 +147,7 @@ def build_spec(args):
 
     if args.algo is None:
         raise UserError("--algo is required for a new run (or pass --resume with the --out of an existing one)")
-    from huauv_stack.agents import algo_module
+    from huauv_stack.learn.agents import algo_module
     from sim.scenario import load_scenario
 
     scenario = args.scenario or "env1"
@@ -175,7 +175,7 @@ def build_spec(args):
 def _train_one(spec, out: str, resume: bool, progress: bool, tensorboard: bool, threads: int, argv) -> dict:
     import torch
 
-    from huauv_stack.agents.trainer import RunError, train
+    from huauv_stack.learn.trainer import RunError, train
 
     torch.set_num_threads(threads)
     try:

@@ -283,7 +283,7 @@ class ObsRanges:
         self._water_z = float(rs.water_z)
         self._band = float(nz.surface_band_m)
         self.obs_max = float(nz.lidar_max_range_m)
-        self.out = np.zeros(sn.OBS_BEAMS)
+        self.out = np.zeros(sn.N_RANGES)
         self._out_addr = self.out.ctypes.data
         self.params = {}
         for kind, site, buf, cutoff in (
@@ -310,7 +310,7 @@ class ObsRanges:
             P.groups[: len(RAY_GROUPS)] = [int(g) for g in RAY_GROUPS]
             ctypes.memmove(P.dirs, dirs.ctypes.data, dirs.nbytes)
             self.params[kind] = (ctypes.pointer(P), site, len(dirs))
-        self._n_beams = sn.OBS_BEAMS
+        self._n_beams = sn.N_RANGES
 
     def scan(self, kind: str, d, rng: np.random.Generator) -> np.ndarray:
         """Call with mj_kinematics current. Returns a new array of the 20 ranges."""

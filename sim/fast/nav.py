@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from sim.measurements import (
+from controllers.measurements import (
     AttitudeSample,
     BaroReading,
     DepthReading,

@@ -1,0 +1,1 @@
+"""What runs on the vehicle's companion computer (docs/design.md)."""

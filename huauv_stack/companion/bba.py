@@ -1,0 +1,178 @@
+"""Behaviour-based algorithm (BBA): the paper's classical baseline and our fallback navigator.
+
+Written from the paper's description (the authors did not publish theirs; it adapts Marino et
+al. 2016's minimalistic behaviour-based UAV navigation to a hybrid vehicle):
+- go to goal: align the heading with the target bearing and go forward;
+- avoid: when the corridor toward the goal (2 x `corridor_half_m` wide, `clear_m` long) holds a
+  range return, follow the obstacle's contour, keeping it on one side at about `follow_m`, until
+  the way to the goal is clear;
+- medium change: change altitude or depth toward the target's. When the target is in the other
+  medium, the horizontal leg is flown in air (the 270 deg LIDAR sees more than the 90 deg sonar)
+  and the surface is crossed vertically: a vehicle in water first climbs out, a vehicle in air
+  first flies to above the target and then descends.
+It reads only what the learned policies read (the 26-d observation) plus what any vehicle knows
+about itself: which range sensor is live and its altitude above the water surface (barometer or
+depth sensor). Thresholds are parameters.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from controllers.beams import beam_angles_rad
+from controllers.rotation import wrap_pi
+from huauv_stack.companion import observation as ob
+
+
+@dataclass(frozen=True)
+class NavContext:
+    """Facts about the vehicle itself that the BBA uses beyond the observation."""
+
+    range_sensor: str  # "lidar" (in air) or "sonar" (underwater)
+    altitude_m: float  # height of the vehicle above the water surface (negative: depth)
+
+
+@dataclass(frozen=True)
+class BbaParams:
+    follow_m: float = 1.0  # distance kept from the contour while following it; also the look-ahead
+    clear_m: float = 1.8  # the way to the goal counts as clear when this much of it is free
+    corridor_half_m: float = 0.65  # half width of the swept corridor (0.5 m collision range + margin)
+    yaw_gain: float = 1.0  # yaw change per step = gain x heading error (clipped to 0.25 rad)
+    vertical_gain: float = 0.8  # vertical speed = gain x altitude error (clipped to 0.25 m/s)
+    align_deg: float = 25.0  # go forward only when the heading error is below this
+    over_target_m: float = 0.25  # horizontal distance that counts as "above the target"
+    surface_margin_m: float = 0.4  # climb this far above the surface before flying on
+    # glide (off in the paper's BBA): vertical decisions from the observation alone, without
+    # the altitude, so that a learner that sees only the observation can imitate them. Far
+    # below the target (dz > climb_first_m): climb vertically first. Else fly a straight
+    # glide to `above_target_m` over a target lower than that (to the target itself when it
+    # is higher) and, once over the target, go straight down or up to it.
+    glide: bool = False
+    climb_first_m: float = 1.0
+    above_target_m: float = 1.3
+    # and no memory of the side it follows an obstacle on: each step it takes the free
+    # direction with the least |deviation from the goal| + turn_cost x |turn from the heading|,
+    # so the side it is already turned to stays the cheaper one
+    turn_cost: float = 0.5
+
+
+class BBA:
+    """Stateful (it remembers the contour it follows); `act` returns policy units in [-1, 1]."""
+
+    name = "bba"
+
+    def __init__(self, params: BbaParams = BbaParams()):
+        self.p = params
+        self._angles = {k: beam_angles_rad(k) for k in ("lidar", "sonar")}
+        self.reset()
+
+    def reset(self) -> None:
+        self.following = 0  # 0: go to goal; +1: contour on the left; -1: on the right
+
+    def act(self, obs: np.ndarray, context: NavContext | None = None) -> np.ndarray:
+        p = self.p
+        ranges = np.asarray(obs[: ob.N_RANGES], float)
+        dist, heading_err, elev = (float(v) for v in obs[23:26])
+        sensor = context.range_sensor if context else "lidar"
+        alt = context.altitude_m if context else 1.0
+        horiz = dist * math.cos(elev)
+        dz = dist * math.sin(elev)
+        target_alt = alt + dz
+        crossing = (alt >= 0.0) != (target_alt >= 0.0)
+
+        vertical = float(np.clip(p.vertical_gain * dz, -ob.MAX_VERTICAL_MPS, ob.MAX_VERTICAL_MPS))
+        move_horizontally = True
+        if p.glide:
+            vertical, move_horizontally = self._glide(dz, horiz)
+        elif crossing and alt < 0.0:
+            # in water, target in air: climb out vertically first
+            vertical = ob.MAX_VERTICAL_MPS
+            move_horizontally = False
+        elif crossing and alt >= 0.0:
+            if horiz > p.over_target_m:
+                vmax = ob.MAX_VERTICAL_MPS
+                vertical = float(np.clip(p.vertical_gain * (max(alt, p.surface_margin_m) - alt), -vmax, vmax))
+            else:
+                move_horizontally = False  # above the target: straight down through the surface
+        elif alt >= 0.0 and alt < p.surface_margin_m and target_alt >= 0.0 and horiz > p.over_target_m:
+            vertical = max(vertical, 0.15)  # just out of the water: gain height before moving on
+
+        forward, yaw_change = 0.0, float(np.clip(p.yaw_gain * heading_err, -ob.MAX_YAW_STEP_RAD, ob.MAX_YAW_STEP_RAD))
+        if move_horizontally and horiz > 0.05:
+            forward, yaw_change = self._horizontal(ranges, self._angles[sensor], heading_err, horiz)
+        else:
+            self.following = 0
+        cmd = ob.VelocityCommand(forward_mps=forward, vertical_mps=vertical, yaw_change_rad=yaw_change)
+        return ob.unscale_command(cmd).astype(np.float32)
+
+    def _glide(self, dz: float, horiz: float) -> tuple[float, bool]:
+        """(vertical speed in m/s, whether to move horizontally) of the glide variant."""
+        p, vmax = self.p, ob.MAX_VERTICAL_MPS
+        if dz > p.climb_first_m:
+            return vmax, False
+        if horiz <= p.over_target_m:
+            return float(np.clip(p.vertical_gain * dz, -vmax, vmax)), False
+        aim = dz + p.above_target_m if dz < -p.above_target_m else dz
+        return float(np.clip(aim * ob.MAX_FORWARD_MPS / (horiz - p.over_target_m), -vmax, vmax)), True
+
+    def _horizontal(self, r: np.ndarray, ang: np.ndarray, heading_err: float, horiz: float):
+        """Steer for the goal; when its corridor is blocked, follow the contour: take the free
+        direction nearest the goal on the side chosen when the obstacle was met."""
+        p = self.p
+        goal_clear = _corridor_clear(r, ang, heading_err, min(p.clear_m, horiz + 0.3), p.corridor_half_m)
+        if goal_clear:
+            self.following = 0
+            direction = heading_err
+        else:
+            lo, hi = float(ang[0]), float(ang[-1])
+            cands = np.radians(np.arange(-180.0, 180.0, 5.0))
+            cands = cands[(cands >= lo) & (cands <= hi)]
+            free = np.array([_corridor_clear(r, ang, c, p.follow_m + 0.3, p.corridor_half_m) for c in cands])
+            dev = np.array([wrap_pi(c - heading_err) for c in cands])
+            if p.glide:  # memoryless: the free direction that costs least to reach and deviates least
+                if not free.any():
+                    return 0.0, ob.MAX_YAW_STEP_RAD * (1.0 if heading_err >= 0.0 else -1.0)
+                cost = np.abs(dev) + p.turn_cost * np.abs(cands)
+                direction = float(cands[free][np.argmin(cost[free])])
+                return self._speed_and_yaw(r, ang, direction)
+            if self.following == 0 and free.any():
+                self.following = 1 if dev[free][np.argmin(np.abs(dev[free]))] > 0 else -1
+            side_ok = free & ((dev * self.following) >= 0)
+            if side_ok.any():
+                direction = float(cands[side_ok][np.argmin(np.abs(dev[side_ok]))])
+            else:  # nothing free on our side within the field of view: turn that way in place
+                return 0.0, ob.MAX_YAW_STEP_RAD * (self.following or 1)
+        if p.glide:
+            return self._speed_and_yaw(r, ang, direction)
+        yaw = float(np.clip(p.yaw_gain * direction, -ob.MAX_YAW_STEP_RAD, ob.MAX_YAW_STEP_RAD))
+        ahead_clear = _corridor_clear(r, ang, 0.0, p.follow_m, p.corridor_half_m)
+        aligned = abs(direction) < math.radians(p.align_deg)
+        return (ob.MAX_FORWARD_MPS if aligned and ahead_clear else 0.0), yaw
+
+    def _speed_and_yaw(self, r: np.ndarray, ang: np.ndarray, direction: float) -> tuple[float, float]:
+        """bba-glide's forward speed, a smooth function of the alignment with `direction` and of
+        the free length ahead (the BBA's stop/go without the steps), and its yaw change."""
+        p = self.p
+        yaw = float(np.clip(p.yaw_gain * direction, -ob.MAX_YAW_STEP_RAD, ob.MAX_YAW_STEP_RAD))
+        # full speed within align_deg - 10 deg of the wanted direction, none beyond align_deg + 10
+        align = float(np.clip((math.radians(p.align_deg + 10.0) - abs(direction)) / math.radians(20.0), 0.0, 1.0))
+        # full speed with follow_m + 0.3 m free ahead, none with follow_m - 0.3 m
+        free = _free_length(r, ang, 0.0, p.corridor_half_m)
+        room = float(np.clip((free - p.follow_m + 0.3) / 0.6, 0.0, 1.0))
+        return ob.MAX_FORWARD_MPS * align * room, yaw
+
+
+def _free_length(r: np.ndarray, ang: np.ndarray, direction: float, half_width: float) -> float:
+    """Distance along `direction` to the nearest return inside the corridor of 2 `half_width`."""
+    rel = ang - direction
+    along = r * np.cos(rel)
+    inside = (along > 0.0) & (np.abs(r * np.sin(rel)) < half_width)
+    return float(along[inside].min()) if inside.any() else math.inf
+
+
+def _corridor_clear(r: np.ndarray, ang: np.ndarray, direction: float, length: float, half_width: float) -> bool:
+    """No range return inside the rectangle of `length` x 2 `half_width` along `direction`."""
+    return _free_length(r, ang, direction, half_width) >= length

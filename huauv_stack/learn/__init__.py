@@ -1,0 +1,1 @@
+"""Learning and evaluation: the env, agents, trainer (docs/design.md)."""

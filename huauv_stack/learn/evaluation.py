@@ -1,0 +1,285 @@
+"""The paper's evaluation protocol: N trials per (scenario, task, policy), success judged on
+ground truth, per-trial randomness from seeded wind and sensor noise.
+
+A row's JSON has exactly the fields of docs/design.md (plus nothing the table needs to guess):
+scenario, task, policy, trials, successes, collisions, timeouts, t_air_mean, t_air_std,
+t_water_mean, t_water_std, localization, seed. Times are sim seconds over successful trials.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing as mp
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from huauv_stack.companion.loader import PolicySpecError, load_nav_policy, resolve_policy_path
+from huauv_stack.errors import UserError
+
+TRIAL_SEED_STRIDE = 100_003  # trial i of a row with seed s runs reset(seed = s * stride + i)
+
+
+@dataclass
+class TrialResult:
+    success: bool
+    collision: bool
+    timeout: bool
+    t_air_s: float
+    t_water_s: float
+    steps: int
+    trajectory_m: np.ndarray = field(repr=False)
+
+
+_WORKER_CACHE: dict = {}
+
+
+def _env_for(scenario: str, task: str, localization: str):
+    key = (scenario, task, localization)
+    if key not in _WORKER_CACHE:
+        from huauv_stack.learn.env import NavEnv
+
+        _WORKER_CACHE[key] = NavEnv(
+            scenario=scenario, task=task, mode="eval", localization=localization, wind=True, sensor_noise=True
+        )
+    return _WORKER_CACHE[key]
+
+
+def run_trial(policy_spec: str, scenario: str, task: str, trial_seed: int, localization: str = "truth") -> TrialResult:
+    from huauv_stack.learn.env import nav_context
+
+    env = _env_for(scenario, task, localization)
+    key = ("policy", policy_spec)
+    if key not in _WORKER_CACHE:
+        _WORKER_CACHE[key] = load_nav_policy(policy_spec)
+    policy = _WORKER_CACHE[key]
+    policy.reset()
+    obs, info = env.reset(seed=trial_seed)
+    traj = [info["position_m"]]
+    while True:
+        ctx = nav_context(env, info)
+        obs, _r, term, trunc, info = env.step(policy.act(obs, ctx))
+        traj.append(info["position_m"])
+        if term or trunc:
+            break
+    return TrialResult(
+        success=bool(info["arrived"]),
+        collision=bool(info["collided"]),
+        timeout=bool(trunc and not info["arrived"]),
+        t_air_s=float(info["t_air_s"]),
+        t_water_s=float(info["t_water_s"]),
+        steps=env.steps,
+        trajectory_m=np.array(traj),
+    )
+
+
+def _trial_job(args):
+    return run_trial(*args)
+
+
+def run_row(
+    policy: str,
+    scenario: str,
+    task: str,
+    trials: int = 100,
+    seed: int = 0,
+    localization: str = "truth",
+    workers: int = 1,
+    progress: bool = True,
+    ray_address: str | None = None,
+) -> tuple[dict, list[TrialResult]]:
+    if trials < 1:
+        raise UserError(f"--trials must be >= 1, got {trials}")
+    if workers < 1:
+        raise UserError(f"--workers must be >= 1, got {workers}")
+    try:
+        resolve_policy_path(policy)  # fail before spawning workers
+    except PolicySpecError as err:
+        raise UserError(f"--policy {err}") from None
+    jobs = [(policy, scenario, task, seed * TRIAL_SEED_STRIDE + i, localization) for i in range(trials)]
+    from tqdm import tqdm
+
+    bar = tqdm(total=trials, desc=f"{scenario} {task} {policy}", disable=not progress, leave=False)
+    results: list[TrialResult] = []
+    if ray_address is not None:
+        for r in _ray_map(jobs, ray_address):
+            results.append(r)
+            bar.update()
+            bar.set_postfix(success=sum(r.success for r in results))
+    elif workers == 1:
+        for j in jobs:
+            results.append(_trial_job(j))
+            bar.update()
+            bar.set_postfix(success=sum(r.success for r in results))
+    else:
+        with mp.get_context("fork").Pool(workers) as pool:
+            for r in pool.imap(_trial_job, jobs):
+                results.append(r)
+                bar.update()
+                bar.set_postfix(success=sum(r.success for r in results))
+    bar.close()
+    return summarize(results, policy, scenario, task, localization, seed), results
+
+
+def _ray_map(jobs: list[tuple], address: str):
+    """Trials as Ray tasks: "local" starts a local Ray on this machine's cores; any other value
+    is a cluster address (ray://host:10001 or host:6379). Results come back in trial order."""
+    try:
+        import ray
+    except ImportError:
+        raise UserError("--ray needs the `ray` package (pip install 'huauv-stack[ray]')") from None
+    if not ray.is_initialized():
+        ray.init(address=None if address == "local" else address, include_dashboard=False,
+                 log_to_driver=False, configure_logging=False)
+    remote = ray.remote(_trial_job)
+    refs = [remote.remote(j) for j in jobs]
+    for ref in refs:
+        yield ray.get(ref)
+
+
+def _mean_std(xs: list[float]) -> tuple[float | None, float | None]:
+    if not xs:
+        return None, None
+    return round(float(np.mean(xs)), 3), round(float(np.std(xs)), 3)
+
+
+def summarize(results: list[TrialResult], policy: str, scenario: str, task: str, localization: str, seed: int) -> dict:
+    ok = [r for r in results if r.success]
+    ta_m, ta_s = _mean_std([r.t_air_s for r in ok])
+    tw_m, tw_s = _mean_std([r.t_water_s for r in ok])
+    return {
+        "scenario": scenario,
+        "task": task,
+        "policy": policy,
+        "trials": len(results),
+        "successes": len(ok),
+        "collisions": sum(r.collision for r in results),
+        "timeouts": sum(r.timeout for r in results),
+        "t_air_mean": ta_m,
+        "t_air_std": ta_s,
+        "t_water_mean": tw_m,
+        "t_water_std": tw_s,
+        "localization": localization,
+        "seed": seed,
+    }
+
+
+# --- the paper's Table I ---------------------------------------------------------------------
+
+PAPER_TABLE_I = {
+    # (env, task, policy): (t_air, t_water, successes) from the paper's Table I. Det. = td3-lstm,
+    # Sto. = sac-lstm, Det./Sto. Grando et al. = ddpg-mlp / sac-mlp.
+    ("env1", "air-water", "td3-lstm"): ("76.28 +- 63.20", "12.51 +- 20.71", 94),
+    ("env1", "air-water", "sac-lstm"): ("21.79 +- 4.57", "25.58 +- 5.70", 100),
+    ("env1", "air-water", "sac-mlp"): ("42.46 +- 62.94", "13.13 +- 15.15", 42),
+    ("env1", "air-water", "ddpg-mlp"): ("13.84 +- 2.11", "5.44 +- 1.73", 100),
+    ("env1", "air-water", "bba"): ("32.42 +- 1.79", "21.27 +- 0.18", 100),
+    ("env1", "water-air", "td3-lstm"): ("24.66 +- 10.06", "5.0 +- 0.71", 83),
+    ("env1", "water-air", "sac-lstm"): ("79.73 +- 27.91", "5.41 +- 0.34", 100),
+    ("env2", "air-water", "td3-lstm"): ("61.94 +- 45.29", "8.44 +- 9.09", 73),
+    ("env2", "air-water", "sac-lstm"): ("14.89 +- 1.12", "18.48 +- 6.24", 94),
+    ("env2", "air-water", "sac-mlp"): ("-", "-", 0),
+    ("env2", "air-water", "ddpg-mlp"): ("-", "-", 0),
+    ("env2", "air-water", "bba"): ("39.69 +- 21.92", "11.32 +- 7.46", 28),
+    ("env2", "water-air", "td3-lstm"): ("8.54 +- 4.44", "4.27 +- 0.47", 8),
+    ("env2", "water-air", "sac-lstm"): ("15.43 +- 13.39", "6.60 +- 1.75", 10),
+    ("env2", "water-air", "sac-mlp"): ("-", "-", 0),
+    ("env2", "water-air", "ddpg-mlp"): ("-", "-", 0),
+    ("env2", "water-air", "bba"): ("34.3 +- 22.93", "6.13 +- 17.22", 8),
+}
+TABLE_POLICIES = ("td3-lstm", "sac-lstm", "ddpg-mlp", "sac-mlp", "bba", "bba-glide")
+
+
+def fmt_time(mean, std) -> str:
+    if mean is None:
+        return "-"
+    return f"{mean:.2f} +- {std:.2f}"
+
+
+def format_table(rows: list[dict]) -> str:
+    head = f"{'Env':<5} {'Test':<22} {'t_air (s)':>16} {'t_water (s)':>16} {'Success':>8}   paper"
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        label = r["policy"].split(":")[-1]
+        short = {"air-water": "A-W", "water-air": "W-A"}[r["task"]]
+        paper = PAPER_TABLE_I.get((r["scenario"], r["task"], label))
+        ptxt = f"{paper[2]}" if paper else ""
+        lines.append(
+            f"{r['scenario'][-1]:<5} {short + ' ' + label:<22} {fmt_time(r['t_air_mean'], r['t_air_std']):>16} "
+            f"{fmt_time(r['t_water_mean'], r['t_water_std']):>16} {r['successes']:>8}   {ptxt}"
+        )
+    return "\n".join(lines)
+
+
+def plot_trajectories(results: list[TrialResult], scenario_name: str, task: str, path: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from sim.scenario import Box, Cylinder, Pipe, load_scenario
+
+    scn = load_scenario(scenario_name)
+    t = scn.task(task)
+    fig, (top, side) = plt.subplots(1, 2, figsize=(12, 5))
+    for ob in scn.obstacles:
+        if isinstance(ob, Cylinder):
+            top.add_patch(plt.Circle(ob.center, ob.radius, color="0.6"))
+            side.add_patch(
+                plt.Rectangle((ob.center[0] - ob.radius, ob.z[0]), 2 * ob.radius, ob.z[1] - ob.z[0], color="0.8")
+            )
+        elif isinstance(ob, Box):
+            c, s = math.cos(math.radians(ob.yaw_deg)), math.sin(math.radians(ob.yaw_deg))
+            hx, hy = ob.size[0] / 2, ob.size[1] / 2
+            corners = np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]]) @ np.array([[c, s], [-s, c]])
+            top.add_patch(plt.Polygon(corners + ob.center[:2], color="0.6"))
+            ext = abs(hx * c) + abs(hy * s)
+            bottom = ob.center[2] - ob.size[2] / 2
+            side.add_patch(plt.Rectangle((ob.center[0] - ext, bottom), 2 * ext, ob.size[2], color="0.8"))
+        elif isinstance(ob, Pipe):
+            top.plot([ob.start[0], ob.end[0]], [ob.start[1], ob.end[1]], color="0.6", lw=max(1.0, ob.radius * 40))
+            side.plot([ob.start[0], ob.end[0]], [ob.start[2], ob.end[2]], color="0.7", lw=max(1.0, ob.radius * 40))
+    for r in results:
+        col = "tab:green" if r.success else ("tab:red" if r.collision else "tab:orange")
+        top.plot(r.trajectory_m[:, 0], r.trajectory_m[:, 1], color=col, lw=0.8, alpha=0.6)
+        side.plot(r.trajectory_m[:, 0], r.trajectory_m[:, 2], color=col, lw=0.8, alpha=0.6)
+    hx, hy = scn.tank.half_xy
+    for ax, (i, j) in ((top, (0, 1)), (side, (0, 2))):
+        ax.plot(t.start[i], t.start[j], "k^", ms=9, label="start")
+        ax.plot(t.target[i], t.target[j], "r*", ms=13, label="target")
+        ax.set_xlim(-hx, hx)
+        ax.set_xlabel("x (m)")
+    top.set_ylim(-hy, hy)
+    top.set_ylabel("y (m)")
+    top.set_aspect("equal")
+    top.set_title("top view")
+    side.axhline(scn.tank.water_z, color="tab:blue", lw=1.5, label="water surface")
+    side.axhspan(scn.tank.floor_z, scn.tank.water_z, color="tab:blue", alpha=0.08)
+    side.set_ylim(scn.tank.floor_z, scn.tank.top_z)
+    side.set_ylabel("z (m)")
+    side.set_title("side view (x-z)")
+    side.legend(loc="upper right", fontsize=8)
+    fig.suptitle(title + "   (green: success, red: collision, orange: timeout)")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_success_bars(rows: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    labels = [f"{r['scenario']} {r['task']}\n{r['policy'].split(':')[-1]}" for r in rows]
+    fig, ax = plt.subplots(figsize=(max(6, 0.9 * len(rows)), 4))
+    ax.bar(range(len(rows)), [100.0 * r["successes"] / r["trials"] for r in rows], color="tab:green")
+    ax.set_xticks(range(len(rows)), labels, rotation=60, ha="right", fontsize=7)
+    ax.set_ylabel("success (%)")
+    ax.set_ylim(0, 100)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,81 @@
+"""Learning from a demonstrator (the behaviour-based navigator) on top of any of the four
+algorithms: the `[imitation]` table of a `huauv train --config` file.
+
+Three pieces, each off by default (then training is the plain algorithm):
+- demonstrations (`--demos N`): N demonstrator episodes before training. The executed action
+  is the demonstrator's plus Gaussian noise of std `action_noise` (DART, Laskey et al. 2017:
+  the noise shows the learner states slightly off the demonstrator's path, labelled with the
+  action that recovers from them). The executed transitions go to the replay buffer; the
+  demonstrator's own (noise-free) actions go to a second, labelled buffer.
+- behaviour cloning: `bc_steps` actor gradient steps on the labelled buffer before the RL
+  phase, and during it a BC term in the actor loss, TD3+BC style (Fujimoto and Gu 2021):
+      actor loss = q_weight * (RL actor loss) / mean|Q| + bc_weight * mean ||pi(s) - a_demo||^2
+  The RL term keeps its algorithm's form (TD3's -Q, SAC's alpha log pi - Q); dividing by the
+  batch's mean |Q| makes the weights independent of the reward scale.
+- `dagger`: during the RL phase the demonstrator also runs beside the learner, on the
+  learner's own observations, and every state the learner visits is stored in the labelled
+  buffer with the demonstrator's action for it (DAgger, Ross et al. 2011, with the learner
+  always in control). The learner so learns to recover from its own mistakes.
+
+The copycat problem (de Haan et al. 2019, Wen et al. 2020): the observation holds the previous
+action, and a demonstrator's next action is almost always its previous one. A cloned learner then
+learns "keep doing what you did" and ignores the ranges, so it never stops for an obstacle.
+The demonstrator itself never reads the previous action. `scramble_features` replaces those
+features with uniform noise in every BC input, so the clone must read the ranges and the target.
+The RL updates, and the policy at run time, see the real observation.
+
+The demonstrator reads the observation plus what any vehicle knows about itself (its
+altitude and which range sensor is live, see huauv_stack.companion.bba.NavContext); the learner reads
+the 26-d observation only. Demonstrations come from the training env (env1 and procedural
+scenarios), never from an evaluation scenario.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from huauv_stack.companion.bba import BBA, BbaParams
+from huauv_stack.learn.agents.common import require_at_least
+
+DEMONSTRATORS = ("bba", "bba-glide")
+
+
+@dataclass(frozen=True)
+class ImitationConfig:
+    demonstrator: str = "bba"  # "bba" (the paper's baseline) or "bba-glide" (descends on the way)
+    action_noise: float = 0.0  # std of the Gaussian noise on the demonstrator's executed action (policy units)
+    bc_steps: int = 0  # actor-only behaviour-cloning gradient steps before the RL phase
+    bc_steps_per_episode: int = 0  # actor-only BC steps after every RL-phase episode (DAgger rounds)
+    bc_weight: float = 0.0  # weight of the BC term in the actor loss during the RL phase (0: none)
+    q_weight: float = 2.5  # weight of the normalised RL term when bc_weight > 0 (TD3+BC's alpha)
+    dagger: bool = False  # label the learner's own states with the demonstrator's action
+    # observation features replaced by uniform noise in the BC input (the navigation task's
+    # previous action is 20, 21, 22): see "the copycat problem" in the module docstring
+    scramble_features: tuple[int, ...] = ()
+
+    def check(self) -> None:
+        if self.demonstrator not in DEMONSTRATORS:
+            raise ValueError(f"demonstrator must be one of {DEMONSTRATORS}, got {self.demonstrator!r}")
+        require_at_least(self, 0, "bc_steps", "bc_steps_per_episode")
+        for k in ("action_noise", "bc_weight", "q_weight"):
+            if not getattr(self, k) >= 0.0:
+                raise ValueError(f"{k} must be >= 0, got {getattr(self, k)}")
+
+    @property
+    def labelled(self) -> bool:
+        """Whether the run keeps a labelled buffer (anything but plain demonstrations)."""
+        return self.bc_steps > 0 or self.bc_steps_per_episode > 0 or self.bc_weight > 0.0 or self.dagger
+
+
+def make_demonstrator(name: str) -> BBA:
+    if name not in DEMONSTRATORS:
+        raise ValueError(f"demonstrator must be one of {DEMONSTRATORS}, got {name!r}")
+    return BBA(BbaParams(glide=name == "bba-glide"))
+
+
+def noisy(action: np.ndarray, std: float, rng: np.random.Generator) -> np.ndarray:
+    if std <= 0.0:
+        return action
+    return np.clip(action + rng.normal(0.0, std, action.shape), -1.0, 1.0).astype(np.float32)
