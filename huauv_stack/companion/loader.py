@@ -16,13 +16,15 @@ import numpy as np
 
 from huauv_stack.companion.bba import BBA, BbaParams, NavContext
 from huauv_stack.companion.policy import POLICY_FILE, load_policy
+from huauv_stack.errors import UserError
 
 BUNDLED_DIR = Path(__file__).resolve().parents[1] / "bundled"
 BBA_SPECS = ("bba", "bba-glide")  # the paper's BBA, and its gliding variant (the demonstrator)
 
 
-class PolicySpecError(ValueError):
-    """A policy spec that names nothing loadable; the message says what and why."""
+class PolicySpecError(UserError):
+    """A policy spec that names nothing loadable; the message says what and why (the CLI prints it
+    as one line, as every UserError)."""
 
 
 def bundled_names() -> list[str]:
@@ -46,8 +48,6 @@ def resolve_policy_path(spec: str) -> Path | None:
     path = Path(spec)
     if not path.exists():
         raise PolicySpecError(f"{spec}: no such file or directory (use bba, bba-glide, bundled:NAME or a path)")
-    if path.is_dir() and not (path / POLICY_FILE).exists():
-        raise PolicySpecError(f"{spec}: folder has no {POLICY_FILE} (give a policy .npz, a run folder or a .onnx)")
     return path
 
 
