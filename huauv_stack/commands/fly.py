@@ -10,10 +10,10 @@ import json
 import signal
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
+from huauv_stack.commands.outputs import default_file, finite_json, fmt_xyz, output_file
 from huauv_stack.companion.navigator import FAILSAFE_GIVEUP_S, Navigator
 from huauv_stack.errors import UserError
 
@@ -28,12 +28,23 @@ def _vector(text: str, what: str) -> np.ndarray:
     return v
 
 
+def _check_in_tank(target: np.ndarray, sc) -> None:
+    """The target inside the scenario's tank (x, y within the walls, z between floor and top)."""
+    hx, hy = sc.tank.half_xy
+    lo = np.array([-hx, -hy, sc.tank.floor_z])
+    hi = np.array([hx, hy, sc.tank.top_z])
+    if np.any(target < lo) or np.any(target > hi):
+        raise UserError(f"--target {fmt_xyz(target)} m is outside the tank of {sc.name} "
+                        f"(x {lo[0]:g}..{hi[0]:g}, y {lo[1]:g}..{hi[1]:g}, z {lo[2]:g}..{hi[2]:g} m)")
+
+
 def add_parser(sub) -> None:
     p = sub.add_parser("fly", help="companion-side navigator: fly a policy to a target over MAVLink")
     p.add_argument("--mavlink", default="udpout:127.0.0.1:14550",
                    help="autopilot URL (pymavlink): udpout:HOST:PORT (default udpout:127.0.0.1:14550, "
                         "the SITL's default), udpin:, tcp:HOST:PORT, or a serial device")
-    p.add_argument("--policy", default="bba", help="bba, bundled:NAME, a policy .npz or run folder, or .onnx")
+    p.add_argument("--policy", default="bba",
+                   help="bba, bba-glide, bundled:NAME, a policy .npz, a run folder (its policy.npz) or an .onnx")
     p.add_argument("--target", default=None, metavar="X,Y,Z",
                    help="target in the world frame (m; x east, y north, z up, origin on the water surface)")
     p.add_argument("--scenario", default=None, help="take the water level (and, with --task, the target) "
@@ -45,7 +56,8 @@ def add_parser(sub) -> None:
                    help="angle (default): the yaw change as a heading target relative to the current "
                         "heading (type_mask 0x09C7), the env's own semantics; rate: as a yaw rate "
                         "(0x05C7) held for the step")
-    p.add_argument("--max-steps", type=int, default=500)
+    p.add_argument("--max-steps", type=int, default=500, help="navigation steps (0.2 s of vehicle time each) "
+                   "before the mission ends as a timeout")
     p.add_argument("--pad-s", type=float, default=1.0, help="vehicle seconds of telemetry before arming")
     p.add_argument("--link-timeout", type=float, default=None,
                    help="wall seconds without telemetry before giving up (default 3; with the supervisor in "
@@ -56,12 +68,13 @@ def add_parser(sub) -> None:
     p.add_argument("--inject-fault", default=None, metavar="KIND@STEP[+N]",
                    help="failure injection for tests and drills: the learned policy fails from step STEP on "
                         "(for N steps; for ever without +N); KIND: nan, raise, late, range, shape")
-    p.add_argument("--connect-timeout", type=float, default=60.0)
-    p.add_argument("--tlog", default=None, help="telemetry log (default fly-<time>.tlog in the cwd)")
+    p.add_argument("--connect-timeout", type=float, default=60.0,
+                   help="wall seconds to wait for the autopilot's first HEARTBEAT")
+    p.add_argument("--tlog", default=None, help="telemetry log (default: out/fly/fly-<time>.tlog)")
     p.add_argument("--json", dest="json_out", default=None, metavar="FILE", help="write the mission summary")
     p.add_argument("--trace", default=None, metavar="FILE.npz", help="write the per-step trace")
     p.add_argument("--no-disarm", action="store_true", help="on exit only hold, never disarm")
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--quiet", action="store_true", help="no log or progress lines on stderr")
     p.set_defaults(func=run)
 
 
@@ -79,14 +92,25 @@ def run(args) -> int:
         water_z = sc.tank.water_z
         if args.task:
             target = np.asarray(sc.task(args.task).target, float)
+    elif args.task:
+        raise UserError("--task needs --scenario (the target comes from the scenario's task)")
     if args.water_z is not None:
         water_z = args.water_z
     if args.target is not None:
         target = _vector(args.target, "--target")
     if target is None:
         raise UserError("give --target X,Y,Z (or --scenario S --task T)")
+    if args.scenario:
+        _check_in_tank(target, sc)
     if args.max_steps < 1:
-        raise UserError("--max-steps must be >= 1")
+        raise UserError(f"--max-steps must be >= 1, got {args.max_steps}")
+    for flag, v in (("--connect-timeout", args.connect_timeout), ("--pad-s", args.pad_s),
+                    ("--link-timeout", args.link_timeout)):
+        if v is not None and not (np.isfinite(v) and v > 0):
+            raise UserError(f"{flag} must be a positive number of seconds, got {v:g}")
+    json_out = output_file(args.json_out, "--json")
+    trace_out = output_file(args.trace, "--trace", (".npz",))
+    tlog_given = output_file(args.tlog, "--tlog")
     try:
         noise = profile(args.noise)
     except (KeyError, ValueError) as err:
@@ -116,7 +140,7 @@ def run(args) -> int:
             raise UserError(f"--supervisor-param: {err}") from None
         supervised = SupervisedPolicy(policy.policy if policy.learned else None, params)
     link_timeout = 3.0 if args.link_timeout is None else args.link_timeout
-    tlog = args.tlog or time.strftime("fly-%Y%m%d-%H%M%S.tlog")
+    tlog = tlog_given or default_file("fly", ".tlog")  # never unasked into the current folder
     decoder = DecoderConfig(baro_sigma_m=noise.baro.sigma_m, depth_sigma_m=noise.depth.sigma_m)
 
     def log(text: str) -> None:
@@ -137,7 +161,7 @@ def run(args) -> int:
             print(text, file=sys.stderr, flush=True)
 
     try:
-        vehicle = VehicleLink(args.mavlink, tlog_path=tlog, decoder=decoder)
+        vehicle = VehicleLink(args.mavlink, tlog_path=str(tlog), decoder=decoder)
     except ValueError as err:
         raise UserError(str(err)) from None
     if supervised is not None:
@@ -151,7 +175,7 @@ def run(args) -> int:
     old = signal.signal(signal.SIGTERM, on_term)
     code = 1
     try:
-        log(f"connecting to {args.mavlink}; target {tuple(np.round(target, 3))}; policy {args.policy}; tlog {tlog}")
+        log(f"connecting to {args.mavlink}; target {fmt_xyz(np.round(target, 3))} m; policy {args.policy}; tlog {tlog}")
         vehicle.wait_heartbeat(args.connect_timeout)
         hb = vehicle.heartbeat
         log(f"autopilot {vehicle.target_system}:{vehicle.target_component} type {hb.type} autopilot {hb.autopilot}")
@@ -165,11 +189,11 @@ def run(args) -> int:
         signal.signal(signal.SIGTERM, old)
         if tty and not args.quiet:
             print(file=sys.stderr)
-        summary = nav.result.__dict__
+        summary = finite_json(nav.result.__dict__)  # NaN (not measured) is null: JSON has no NaN
         vehicle.close()
-        log("mission: " + json.dumps(summary))
-        if args.json_out:
-            Path(args.json_out).write_text(json.dumps(summary, indent=1) + "\n")
-        if args.trace:
-            np.savez(args.trace, trace=np.array(nav.trace), target=nav.target)
+        log("mission: " + json.dumps(summary, allow_nan=False))
+        if json_out:
+            json_out.write_text(json.dumps(summary, indent=1, allow_nan=False) + "\n")
+        if trace_out:
+            np.savez(trace_out, trace=np.array(nav.trace), target=nav.target)
     return code

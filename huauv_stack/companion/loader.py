@@ -67,17 +67,48 @@ class NavPolicy:
         return self.policy.act(obs) if self.learned else self.policy.act(obs, context)
 
 
+POLICY_SUFFIXES = (".npz", ".onnx")
+
+
+def _check_policy_path(spec: str, path: Path) -> Path:
+    """The policy file a path names, or a PolicySpecError that says what the path holds instead."""
+    if path.is_dir():
+        if (path / POLICY_FILE).is_file():
+            return path / POLICY_FILE
+        held = sorted(c.name for c in path.iterdir())
+        if not held:
+            raise PolicySpecError(f"{spec}: empty folder (a run folder holds {POLICY_FILE})")
+        shown = ", ".join(held[:5]) + (", ..." if len(held) > 5 else "")
+        hint = (f"; checkpoint.pt is the learner, export it: huauv export --policy {spec} --out F.onnx"
+                if "checkpoint.pt" in held else "")
+        raise PolicySpecError(f"{spec}: folder without {POLICY_FILE} (it holds {shown}){hint}")
+    if path.suffix == ".pt":
+        raise PolicySpecError(f"{spec}: a .pt checkpoint is not flown directly; give its run folder (policy.npz) "
+                              f"or export it: huauv export --policy {spec} --out F.onnx")
+    if path.suffix not in POLICY_SUFFIXES:
+        raise PolicySpecError(f"{spec}: not a policy file (expected a policy .npz, an .onnx, a run folder, "
+                              f"bundled:NAME, bba or bba-glide)")
+    return path
+
+
 def load_nav_policy(spec: str) -> NavPolicy:
+    """The policy a spec names; PolicySpecError (one line: the spec and what is wrong) otherwise."""
     path = resolve_policy_path(spec)
     if path is None:
         return NavPolicy(spec, BBA(BbaParams(glide=spec == "bba-glide")), learned=False)
-    try:
-        if path.suffix == ".onnx":
+    file = _check_policy_path(spec, path)
+    if file.suffix == ".onnx":
+        try:
             from huauv_stack.companion.onnx_policy import OnnxPolicy  # onnxruntime, only when asked for
-
-            return NavPolicy(spec, OnnxPolicy(path), learned=True, path=path)
-        return NavPolicy(spec, load_policy(path), learned=True, path=path)
-    except ImportError as err:
-        raise PolicySpecError(f"{spec}: ONNX runtime support missing ({err})") from None
-    except (FileNotFoundError, ValueError) as err:
-        raise PolicySpecError(f"{spec}: {err}") from None
+        except ImportError as err:
+            raise PolicySpecError(f"{spec}: ONNX runtime support missing ({err})") from None
+        try:
+            return NavPolicy(spec, OnnxPolicy(file), learned=True, path=path)
+        except (FileNotFoundError, ValueError) as err:
+            reason = str(err).removeprefix(f"{file}: ").splitlines()[0]
+            raise PolicySpecError(f"{spec}: {reason[:200]}") from None
+    try:
+        return NavPolicy(spec, load_policy(file), learned=True, path=path)
+    except (FileNotFoundError, ValueError):
+        raise PolicySpecError(f"{spec}: not a policy file (numpy cannot read it as a policy .npz written by "
+                              f"huauv train)") from None
