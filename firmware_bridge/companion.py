@@ -14,26 +14,21 @@ from collections import deque
 from collections.abc import Callable
 
 import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from firmware_bridge import modes, telemetry
+from firmware_bridge import frames, modes, telemetry
 from firmware_bridge.clock import Clock, SystemClock
 from firmware_bridge.link import Link
+from firmware_bridge.setpoints import LOCKSTEP_COMMAND
 
-MAV_AUTOPILOT_PX4 = 12
-MAV_TYPE_GCS = 6
-MAV_TYPE_ONBOARD_CONTROLLER = 18
-MAV_MODE_FLAG_SAFETY_ARMED = 128
-MAV_RESULT_ACCEPTED = 0
-MAV_CMD_DO_SET_MODE = 176
-MAV_CMD_COMPONENT_ARM_DISARM = 400
-MAV_CMD_SET_MESSAGE_INTERVAL = 511
-MAV_CMD_REQUEST_MESSAGE = 512
-MAV_FRAME_LOCAL_NED = 1
-MAV_FRAME_BODY_NED = 8
+M = mavlink
+MAV_FRAME_LOCAL_NED = M.MAV_FRAME_LOCAL_NED
+MAV_FRAME_BODY_NED = M.MAV_FRAME_BODY_NED  # ArduPilot: heading-aligned, x forward, y right, z down
 FORCE_DISARM_MAGIC = 21196
 MASK_VELOCITY_YAW_RATE = 0x05C7
 MASK_VELOCITY_YAW = 0x09C7
 MASK_VELOCITY = 0x0DC7
+ARM_RETRY_S = 5.0  # arming refused by a pre-arm check (MAV_RESULT_FAILED) is retried this long
 
 _PX4_MODES = {"GUIDED": (modes.PX4_MAIN_OFFBOARD, 0), "OFFBOARD": (modes.PX4_MAIN_OFFBOARD, 0),
               "HOLD": (modes.PX4_MAIN_AUTO, modes.PX4_SUB_AUTO_LOITER),
@@ -84,7 +79,7 @@ class VehicleLink:
         now = self.clock.monotonic()
         if now - self._hb_sent >= self._hb_period:
             self._hb_sent = now
-            self.mav.heartbeat_send(MAV_TYPE_ONBOARD_CONTROLLER, 8, 0, 0, 0)  # MAV_AUTOPILOT_INVALID
+            self.mav.heartbeat_send(M.MAV_TYPE_ONBOARD_CONTROLLER, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
         msgs = self.link.poll()
         if not msgs and timeout_s > 0:
             self.link.wait(timeout_s)
@@ -99,7 +94,7 @@ class VehicleLink:
     def _process(self, m) -> None:
         t = m.get_type()
         if t == "HEARTBEAT":
-            if m.type in (MAV_TYPE_GCS, MAV_TYPE_ONBOARD_CONTROLLER) or m.autopilot == 8:
+            if m.type in (M.MAV_TYPE_GCS, M.MAV_TYPE_ONBOARD_CONTROLLER) or m.autopilot == M.MAV_AUTOPILOT_INVALID:
                 return  # another ground station or companion
             if self.target_system == 0:
                 self.target_system, self.target_component = m.get_srcSystem(), m.get_srcComponent()
@@ -156,7 +151,7 @@ class VehicleLink:
 
     @property
     def armed(self) -> bool:
-        return bool(self.heartbeat is not None and self.heartbeat.base_mode & MAV_MODE_FLAG_SAFETY_ARMED)
+        return bool(self.heartbeat is not None and self.heartbeat.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
 
     @property
     def custom_mode(self) -> int:
@@ -164,7 +159,7 @@ class VehicleLink:
 
     @property
     def px4(self) -> bool:
-        return self.heartbeat is not None and self.heartbeat.autopilot == MAV_AUTOPILOT_PX4
+        return self.heartbeat is not None and self.heartbeat.autopilot == M.MAV_AUTOPILOT_PX4
 
     # -- commands --------------------------------------------------------------------------
     def command(self, cmd: int, *params: float, timeout_s: float = 1.0, retries: int = 3) -> int:
@@ -187,25 +182,39 @@ class VehicleLink:
             if name not in _PX4_MODES:
                 raise ValueError(f"mode {name!r} unknown for PX4")
             main, sub = _PX4_MODES[name]
-            return self.command(MAV_CMD_DO_SET_MODE, modes.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main, sub,
+            return self.command(M.MAV_CMD_DO_SET_MODE, modes.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main, sub,
                                 timeout_s=timeout_s)
         if name not in _COPTER_MODES:
             raise ValueError(f"mode {name!r} unknown (use {', '.join(_COPTER_MODES)})")
-        return self.command(MAV_CMD_DO_SET_MODE, modes.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, _COPTER_MODES[name],
+        return self.command(M.MAV_CMD_DO_SET_MODE, modes.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, _COPTER_MODES[name],
                             timeout_s=timeout_s)
 
-    def arm(self) -> int:
-        return self.command(MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    def arm(self, retry_s: float = ARM_RETRY_S) -> int:
+        """Arm; a refusal by a pre-arm check (MAV_RESULT_FAILED: no fix yet) is retried for
+        retry_s of wall time, as a pilot waits for the checks to pass."""
+        end = self.clock.monotonic() + retry_s
+        while True:
+            res = self.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+            if res != M.MAV_RESULT_FAILED or self.clock.monotonic() >= end:
+                return res
+            self.poll(0.2)
 
     def disarm(self, force: bool = False) -> int:
-        return self.command(MAV_CMD_COMPONENT_ARM_DISARM, 0, FORCE_DISARM_MAGIC if force else 0)
+        return self.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 0, FORCE_DISARM_MAGIC if force else 0)
 
     def set_message_interval(self, msg_id: int, hz: float) -> int:
         interval = -1 if hz < 0 else 0 if hz == 0 else 1e6 / hz
-        return self.command(MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, interval)
+        return self.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, interval)
 
     def request_message(self, msg_id: int) -> int:
-        return self.command(MAV_CMD_REQUEST_MESSAGE, msg_id)
+        return self.command(M.MAV_CMD_REQUEST_MESSAGE, msg_id)
+
+    def enable_lockstep(self, on: bool = True) -> int:
+        """Opt in to (or out of) the SITL's lockstep (firmware_bridge/sitl/lockstep.py): from
+        then on the time_boot_ms of this link's setpoints is a lockstep stamp. MAV_RESULT_ACCEPTED
+        where the autopilot locksteps; any other answer (a real vehicle: UNSUPPORTED) means it
+        does not, and the stamps are ignored there."""
+        return self.command(LOCKSTEP_COMMAND, 1.0 if on else 0.0)
 
     def fetch_params(self, timeout_s: float = 10.0) -> dict[str, float]:
         self.params.clear()
@@ -219,7 +228,8 @@ class VehicleLink:
         """PARAM_SET; returns the value the autopilot echoes (the old one if it refused)."""
         for _ in range(retries + 1):
             self.params.pop(name, None)
-            self.mav.param_set_send(self.target_system, self.target_component, name.encode(), float(value), 9)
+            self.mav.param_set_send(self.target_system, self.target_component, name.encode(), float(value),
+                                    M.MAV_PARAM_TYPE_REAL32)
             try:
                 self.wait_for(lambda: name in self.params, timeout_s, f"PARAM_VALUE {name}")
                 return self.params[name]
@@ -256,6 +266,32 @@ class VehicleLink:
         self.mav.set_position_target_local_ned_send(stamp & 0xFFFFFFFF, self.target_system, self.target_component,
                                                     frame, mask, 0.0, 0.0, 0.0, v[0], v[1], v[2], 0.0, 0.0, 0.0,
                                                     y, r)
+
+    def send_body_velocity(self, forward_mps: float, left_mps: float, up_mps: float,
+                           yaw_change_rad: float | None = None, yaw_rate_radps: float | None = None,
+                           stamp_s: float | None = None) -> None:
+        """A velocity in the heading-aligned body frame (FLU: forward, left, up, m/s) and either
+        a yaw change relative to the current heading (rad, counter-clockwise seen from above)
+        or a yaw rate (rad/s, counter-clockwise), or neither (heading held). stamp_s: the
+        vehicle time this setpoint answers (lockstep), None for none. The NED/FRD encoding
+        (MAV_FRAME_BODY_NED) stays here."""
+        v_frd = frames.flu_to_frd((forward_mps, left_mps, up_mps))
+        if yaw_change_rad is not None:
+            self.send_velocity(v_frd, yaw=-float(yaw_change_rad), frame=MAV_FRAME_BODY_NED, stamp_s=stamp_s)
+        elif yaw_rate_radps is not None:
+            self.send_velocity(v_frd, yaw_rate=-float(yaw_rate_radps), frame=MAV_FRAME_BODY_NED, stamp_s=stamp_s)
+        else:
+            self.send_velocity(v_frd, frame=MAV_FRAME_BODY_NED, stamp_s=stamp_s)
+
+    def position_enu_m(self) -> np.ndarray | None:
+        """The autopilot's own position estimate (LOCAL_POSITION_NED) in world ENU (m), or None."""
+        m = self.last.get("LOCAL_POSITION_NED")
+        return None if m is None else frames.ned_to_enu((m.x, m.y, m.z))
+
+    def position_time_s(self) -> float | None:
+        """The vehicle time (s) of the last LOCAL_POSITION_NED, or None."""
+        m = self.last.get("LOCAL_POSITION_NED")
+        return None if m is None else m.time_boot_ms * 1e-3
 
     def close(self) -> None:
         self.link.close()

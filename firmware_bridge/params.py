@@ -1,5 +1,5 @@
 """The SITL's parameters: the controller gains (controllers.gains, with their units and bounds)
-and the bridge's own (setpoint timeout, speed limits), served over the MAVLink parameter
+and the bridge's own (setpoint timeout, speed limits, RTL and LAND, the battery), served over the MAVLink parameter
 protocol as MAV_PARAM_TYPE_REAL32.
 
 Names: CTL_A_* (air gain set), CTL_W_* (water gain set), CTL_* (shared), GUID_* (guided-mode
@@ -18,6 +18,7 @@ import zlib
 from dataclasses import dataclass, fields, replace
 
 from controllers.gains import ControllerGains, GainSet
+from controllers.guided import NAV_YAW_RATE_MAX_RADPS
 from controllers.parameters import is_param, param, validate
 
 _SET_CODES = {
@@ -65,9 +66,15 @@ class BridgeParams:
         3.0, "s", 0.1, 60.0, "velocity setpoint timeout: stop and hold after this long without one (ArduPilot: 3 s)")
     max_speed_xy_mps: float = param(1.0, "m/s", 0.05, 3.0, "horizontal speed limit of guided targets")
     max_speed_z_mps: float = param(0.5, "m/s", 0.05, 3.0, "vertical speed limit of guided targets")
-    max_yaw_rate_radps: float = param(1.5, "rad/s", 0.05, 3.0, "yaw rate limit of guided targets")
+    max_yaw_rate_radps: float = param(
+        NAV_YAW_RATE_MAX_RADPS, "rad/s", 0.05, 3.0,
+        "yaw rate limit of guided targets (default: the action's 0.25 rad per 0.2 s step)")
     position_p_gain_ps: float = param(
-        0.5, "1/s", 0.05, 5.0, "position target -> velocity gain (position targets in GUIDED)")
+        0.5, "1/s", 0.05, 5.0, "position target -> velocity gain (position targets in GUIDED, RTL, LAND)")
+    rtl_altitude_m: float = param(
+        2.0, "m", 0.3, 50.0, "RTL: height above the water surface to climb to and return home at")
+    land_speed_mps: float = param(0.3, "m/s", 0.05, 1.0, "LAND: vertical speed toward the water surface")
+    battery_capacity_mah: float = param(5200.0, "mAh", 100.0, 100000.0, "battery capacity (4S LiPo model)")
 
     def __post_init__(self) -> None:
         validate(self)
@@ -79,6 +86,9 @@ _BRIDGE_CODES = {
     "max_speed_z_mps": "GUID_SPD_Z",
     "max_yaw_rate_radps": "GUID_YAWR_MAX",
     "position_p_gain_ps": "GUID_POS_P",
+    "rtl_altitude_m": "RTL_ALT",
+    "land_speed_mps": "LAND_SPEED",
+    "battery_capacity_mah": "BATT_CAPACITY",
 }
 
 

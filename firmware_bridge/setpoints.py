@@ -28,26 +28,28 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from controllers.rotation import wrap_pi
 from firmware_bridge import frames
 
-FRAME_LOCAL_NED = 1
-FRAME_LOCAL_OFFSET_NED = 7
-FRAME_BODY_NED = 8
-FRAME_BODY_OFFSET_NED = 9
-FRAME_BODY_FRD = 12
+FRAME_LOCAL_NED = mavlink.MAV_FRAME_LOCAL_NED
+FRAME_LOCAL_OFFSET_NED = mavlink.MAV_FRAME_LOCAL_OFFSET_NED
+FRAME_BODY_NED = mavlink.MAV_FRAME_BODY_NED
+FRAME_BODY_OFFSET_NED = mavlink.MAV_FRAME_BODY_OFFSET_NED
+FRAME_BODY_FRD = mavlink.MAV_FRAME_BODY_FRD
 LOCAL_FRAMES = (FRAME_LOCAL_NED, FRAME_LOCAL_OFFSET_NED)
 BODY_FRAMES = (FRAME_BODY_NED, FRAME_BODY_OFFSET_NED, FRAME_BODY_FRD)
 
 IGNORE_POS = 0b111
 IGNORE_VEL = 0b111 << 3
 IGNORE_ACC = 0b111 << 6
-IGNORE_FORCE = 1 << 9
 IGNORE_YAW = 1 << 10
 IGNORE_YAW_RATE = 1 << 11
 
-MASK_VELOCITY_YAW_RATE = 0x05C7  # the mask of the issue: velocity + yaw rate
+# Lockstep opt-in (firmware_bridge/sitl/lockstep.py, docs/mavlink.md): COMMAND_LONG with this
+# command and param1 = 1 makes the sender's time_boot_ms in its setpoints a lockstep stamp.
+LOCKSTEP_COMMAND = mavlink.MAV_CMD_USER_1
 
 
 @dataclass(frozen=True)

@@ -31,6 +31,8 @@ from pymavlink.dialects.v10 import ardupilotmega as mav1
 from pymavlink.dialects.v20 import ardupilotmega as mav2
 from test_sitl import Sitl
 
+from firmware_bridge.params import BridgeParams
+
 BATCH = 100
 PHASE1_EXAMPLES = 80
 PHASE2_EXAMPLES = 20
@@ -287,4 +289,4 @@ def test_phase2_hostile_valid_frames_while_flying(target):
     for t in targets:
         vals = (t.vx, t.vy, t.vz, t.yaw, t.yaw_rate)
         assert all(math.isfinite(x) for x in vals)
-        assert math.hypot(t.vx, t.vy) <= 1.0 + 1e-5 and abs(t.vz) <= 0.5 + 1e-5 and abs(t.yaw_rate) <= 1.5 + 1e-5
+        assert math.hypot(t.vx, t.vy) <= 1.0 + 1e-5 and abs(t.vz) <= 0.5 + 1e-5 and abs(t.yaw_rate) <= BridgeParams().max_yaw_rate_radps + 1e-5

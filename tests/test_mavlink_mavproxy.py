@@ -81,7 +81,7 @@ def test_mavproxy_heartbeat_params_mode_arm(tmp_path):
         con.expect(r"Detected vehicle 1:1")
         con.expect(r"^LOITER> |Mode LOITER")  # the ArduCopter mode name from custom_mode 5
         n = int(con.expect(r"Received (\d+) parameters").group(1))
-        assert n == len(ParamStore()) == 50
+        assert n == len(ParamStore()) == 53
 
         from controllers.gains import ControllerGains
 

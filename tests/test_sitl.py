@@ -26,7 +26,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 class Sitl:
     """A `huauv sitl` subprocess and a VehicleLink to it."""
 
-    def __init__(self, *extra: str, speedup: str = "4", task: str = "air-water"):
+    def __init__(self, *extra: str, speedup: str = "4", task: str = "air-water", lockstep: bool = True):
         self.port = free_udp_port()
         cmd = [sys.executable, "-m", "huauv_stack.cli", "sitl", "--mavlink", f"udpin:127.0.0.1:{self.port}",
                "--speedup", speedup, "--task", task, *extra]
@@ -36,6 +36,8 @@ class Sitl:
         self.v.on_message = self._record
         try:
             self.v.wait_heartbeat(60.0)
+            if lockstep and speedup != "1":  # this client stamps its setpoints (lockstep.py)
+                assert self.v.enable_lockstep() == 0
         except Exception:
             self.close()
             raise
@@ -222,13 +224,32 @@ def test_modes_commands_and_acks(sitl):
     assert set_mode_msg(99) == 2  # unknown mode: DENIED, unchanged
     assert v.command(176, 1, 17) == 0  # BRAKE: a hold synonym, reported as set
     v.wait_for(lambda: v.custom_mode == 17, 5.0)
-    assert v.command(176, 1, 6, 0) == 0  # DO_SET_MODE with PX4 main mode OFFBOARD
-    v.wait_for(lambda: v.custom_mode == 4, 5.0)
+    # DO_SET_MODE param2 6 is ArduCopter RTL (what MAVSDK's return_to_launch sends), never
+    # PX4 OFFBOARD: the vehicle announces ArduPilot
+    assert v.command(176, 1, 6, 0) == 0
+    v.wait_for(lambda: v.custom_mode == 6, 5.0)
+    assert v.command(176, 1, 3) == 2  # ArduCopter AUTO: not flown here, DENIED (never read as another)
+    assert v.command(176, 1, 0) == 2  # STABILIZE: DENIED
+    assert v.custom_mode == 6 or (v.poll(0.2), v.custom_mode == 6)[1]
+    assert v.command(176, 1, 9) == 0  # LAND
+    v.wait_for(lambda: v.custom_mode == 9, 5.0)
+    assert v.command(400, 1) == 4  # arming in LAND: MAV_RESULT_FAILED ("PreArm: mode LAND not armable")
+    assert v.command(176, 1, 16) == 0  # POSHOLD: hold
+    v.wait_for(lambda: v.custom_mode == 16, 5.0)
     assert v.command(176, 1, 4, 3) == 0  # PX4 AUTO.LOITER (main 4, sub 3): hold
+    v.wait_for(lambda: v.custom_mode == 5, 5.0)
+    assert v.command(176, 1, 4, 5) == 0  # PX4 AUTO.RTL (main 4, sub 5)
+    v.wait_for(lambda: v.custom_mode == 6, 5.0)
+    assert v.command(176, 1, 4, 9) == 2  # a PX4 sub mode that does not exist: DENIED
+    assert set_mode_msg(6 << 16) == 0  # PX4 OFFBOARD as main_mode << 16: unambiguous, GUIDED
+    v.wait_for(lambda: v.custom_mode == 4, 5.0)
+    assert set_mode_msg(3) == 2  # SET_MODE with ArduCopter AUTO: DENIED
+    assert set_mode_msg(5) == 0
     v.wait_for(lambda: v.custom_mode == 5, 5.0)
     assert v.command(176, 0, 4) == 2  # no custom-mode flag: DENIED
     assert v.command(176, float("nan"), 4) == 2
     assert v.command(31000) == 3  # unknown command: UNSUPPORTED, but acknowledged
+    assert v.command(22, 0, 0, 0, 0, 0, 0, 2.0) == 4  # NAV_TAKEOFF disarmed: FAILED
     assert v.command(400, 0.5) == 2  # arm with a nonsense param1
     assert not v.armed
     # COMMAND_INT is acknowledged too

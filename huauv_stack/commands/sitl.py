@@ -3,9 +3,11 @@ MAVLink autopilot (firmware_bridge.sitl; protocol in docs/mavlink.md)."""
 
 from __future__ import annotations
 
+import errno
 import json
 import math
 import signal
+import socket
 import sys
 
 from huauv_stack.errors import UserError
@@ -21,6 +23,41 @@ def _speedup(text: str) -> float:
     if not (k > 0 and math.isfinite(k)):
         raise UserError(f"--speedup: {text!r} must be a positive number (or 'max')")
     return k
+
+
+def _origin(text: str):
+    from firmware_bridge.frames import GeoOrigin
+
+    try:
+        lat, lon, alt = (float(x) for x in text.split(","))
+    except ValueError:
+        raise UserError(f"--origin: {text!r} is not LAT,LON,ALT (degrees, degrees, metres)") from None
+    if not (-90 < lat < 90 and -180 <= lon <= 180 and math.isfinite(alt) and -500 <= alt <= 9000):
+        raise UserError(f"--origin: {text!r} out of range (latitude -90..90, longitude -180..180, "
+                        f"altitude -500..9000 m)")
+    return GeoOrigin(lat, lon, alt)
+
+
+def _check_port_free(url: str) -> None:
+    """A server URL (udpin:/tcpin:) whose port another process holds: one line, exit 2.
+    pymavlink binds with SO_REUSEADDR, so a second SITL would otherwise start silently and
+    share the port with the first."""
+    scheme, _, rest = url.partition(":")
+    if scheme not in ("udpin", "tcpin") or ":" not in rest:
+        return
+    host, _, port = rest.rpartition(":")
+    try:
+        port_n = int(port)
+    except ValueError:
+        return  # the link reports a bad URL itself
+    kind = socket.SOCK_DGRAM if scheme == "udpin" else socket.SOCK_STREAM
+    with socket.socket(socket.AF_INET, kind) as s:
+        try:
+            s.bind((host or "0.0.0.0", port_n))
+        except OSError as err:
+            if err.errno == errno.EADDRINUSE:
+                raise UserError(f"--mavlink {url}: port {port_n} is already in use (another huauv sitl?)") from None
+            raise UserError(f"--mavlink {url}: {err.strerror}") from None
 
 
 def add_parser(sub) -> None:
@@ -40,6 +77,10 @@ def add_parser(sub) -> None:
     p.add_argument("--lockstep-grace", type=float, default=3.0, metavar="S",
                    help="wall seconds lockstep waits for a stamped setpoint before running free (default 3)")
     p.add_argument("--sysid", type=int, default=1, help="MAVLink system id (default 1)")
+    p.add_argument("--origin", default="-32.0750,-52.1650,0.0", metavar="LAT,LON,ALT",
+                   help="geodetic position of world (0, 0, 0), the water surface at the tank centre: degrees, "
+                        "degrees, metres AMSL (default -32.0750,-52.1650,0.0, FURG, Rio Grande; "
+                        "GLOBAL_POSITION_INT, GPS_RAW_INT, GPS_GLOBAL_ORIGIN and HOME_POSITION use it)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--noise", default="tank", help="sensor noise profile (controllers.noise)")
     p.add_argument("--wind", action="store_true", help="OU wind gusts in air")
@@ -61,6 +102,8 @@ def run(args) -> int:
                   f"{row['doc']}")
         return 0
     speedup = _speedup(args.speedup)
+    origin = _origin(args.origin)
+    _check_port_free(args.mavlink)
     if not 1 <= args.sysid <= 255:
         raise UserError(f"--sysid {args.sysid}: must be 1..255")
     if args.duration is not None and not args.duration > 0:
@@ -88,7 +131,8 @@ def run(args) -> int:
     lockstep = {"auto": None, "on": True, "off": False}[args.lockstep]
     if not args.lockstep_grace > 0:
         raise UserError("--lockstep-grace must be positive")
-    cfg = SitlConfig(sysid=args.sysid, speedup=speedup, lockstep=lockstep, lockstep_grace_s=args.lockstep_grace)
+    cfg = SitlConfig(sysid=args.sysid, speedup=speedup, lockstep=lockstep, lockstep_grace_s=args.lockstep_grace,
+                     origin=origin)
     try:
         link = Link(args.mavlink, cfg.sysid, cfg.compid)
     except ValueError as err:
@@ -126,5 +170,5 @@ def run(args) -> int:
                 json.dump(summary, f, indent=1)
         log("stopped: " + ", ".join(f"{k} {v}" for k, v in summary.items()
                                     if k in ("sim_s", "wall_s", "speedup", "datagrams", "bad_datagrams",
-                                             "rejected", "handler_errors")))
+                                             "mode_speedup", "rejected", "handler_errors")))
     return 0

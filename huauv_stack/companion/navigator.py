@@ -3,14 +3,15 @@ bench all fly this class; docs/design.md has the data flow).
 
 It connects, waits for the autopilot's HEARTBEAT, asks for the telemetry it needs
 (SET_MESSAGE_INTERVAL), lets its EKF converge on the pad, sets GUIDED (OFFBOARD on PX4), arms,
-and then every 0.2 s of *vehicle* time (the telemetry's time_boot_ms, so lockstep SITL runs and
+opts in to lockstep where the autopilot offers it (the SITL; VehicleLink.enable_lockstep), and
+then every 0.2 s of *vehicle* time (the telemetry's time_boot_ms, so lockstep SITL runs and
 real vehicles look the same to it):
 
     telemetry -> controllers.measurements messages -> EKF (huauv_stack.companion.ekf) -> relative target
     OBSTACLE_DISTANCE -> the 20 ranges;  + the previous action  -> the 26-d observation
-    policy.act(obs) -> (forward, vertical, yaw change) -> SET_POSITION_TARGET_LOCAL_NED:
-    heading-aligned body-frame velocity (MAV_FRAME_BODY_NED) and the yaw change, stamped with
-    the vehicle time it answers. The yaw change goes as a yaw relative to the current heading
+    policy.act(obs) -> (forward, vertical, yaw change) -> VehicleLink.send_body_velocity (FLU;
+    the link encodes SET_POSITION_TARGET_LOCAL_NED, MAV_FRAME_BODY_NED) with the yaw change,
+    stamped with the vehicle time it answers. The yaw change goes as a yaw relative to the current heading
     (type_mask 0x09C7), which is exactly what the env does (yaw target = yaw + change); with
     --yaw rate it goes as a yaw rate change / 0.2 s (0x05C7). The controller limits its yaw
     reference to 1 rad/s, which a 1.25 rad/s rate command exceeds, and a rate reference runs
@@ -114,8 +115,7 @@ class Navigator:
         self.ekf.process_all(self.v.drain_measurements())
 
     def _autopilot_pos(self) -> np.ndarray | None:
-        m = self.v.last.get("LOCAL_POSITION_NED")
-        return None if m is None else np.array([m.y, m.x, -m.z])
+        return self.v.position_enu_m()
 
     def _wait_time(self, t_s: float) -> None:
         """Poll until LOCAL_POSITION_NED reaches vehicle time t_s; raise on a stale link. In flight
@@ -126,8 +126,8 @@ class Navigator:
         giveup = max(self.link_timeout_s, FAILSAFE_GIVEUP_S) if failsafe else self.link_timeout_s
         next_tick = -math.inf
         while True:
-            m = v.last.get("LOCAL_POSITION_NED")
-            if m is not None and m.time_boot_ms * 1e-3 >= t_s - 1e-6:
+            t_pos = v.position_time_s()
+            if t_pos is not None and t_pos >= t_s - 1e-6:
                 return
             if v.poll(0.05):
                 last_rx = time.monotonic()
@@ -146,9 +146,9 @@ class Navigator:
         self._sup_wall = now
         cmd = ob.scale_action(action)
         if self.yaw_mode == "angle":
-            self.v.send_velocity((cmd.forward_mps, 0.0, -cmd.vertical_mps), yaw=0.0, frame=8)
+            self.v.send_body_velocity(cmd.forward_mps, 0.0, cmd.vertical_mps, yaw_change_rad=0.0)
         else:
-            self.v.send_velocity((cmd.forward_mps, 0.0, -cmd.vertical_mps), yaw_rate=0.0, frame=8)
+            self.v.send_body_velocity(cmd.forward_mps, 0.0, cmd.vertical_mps, yaw_rate_radps=0.0)
         self.result.failsafe_setpoints += 1
 
     # -- the mission -----------------------------------------------------------------------
@@ -202,6 +202,11 @@ class Navigator:
                 what = [n for n, ok in (("a position fix", self.ekf.initialized), ("ATTITUDE", self.ekf.have_attitude),
                                         ("OBSTACLE_DISTANCE", v.ranges is not None)) if not ok]
                 raise TimeoutError(f"no {', '.join(what)} from the autopilot")
+        try:  # lockstep where the autopilot offers it (the SITL); a real vehicle refuses, fine
+            res = v.enable_lockstep()
+        except TimeoutError:
+            res = None
+        self.log("lockstep: on" if res == 0 else f"lockstep: not offered (MAV_RESULT {res})")
         res = v.set_mode("GUIDED")
         if res != 0:
             self.result.outcome = "refused"
@@ -220,13 +225,13 @@ class Navigator:
             self.policy.reset()
         prev_action = np.zeros(ob.ACT_DIM)
         self._wait_time(v.vehicle_time_s)
-        t_start = v.last["LOCAL_POSITION_NED"].time_boot_ms * 1e-3
+        t_start = v.position_time_s()
         t = t_start
         wall_start = time.monotonic()
         self._flying = True
         for step in range(self.max_steps + 1):
             self._wait_time(t)
-            t = v.last["LOCAL_POSITION_NED"].time_boot_ms * 1e-3  # the instant we answer
+            t = v.position_time_s()  # the instant we answer
             self._feed_ekf()
             self.ekf.predict_to(t)
             pos, yaw = self.ekf.position, self.ekf.yaw
@@ -266,9 +271,9 @@ class Navigator:
             cmd = ob.scale_action(action)
             fwd, up = cmd.forward_mps, cmd.vertical_mps
             if self.yaw_mode == "angle":  # in the body frame a yaw is relative to the heading
-                v.send_velocity((fwd, 0.0, -up), yaw=-cmd.yaw_change_rad, frame=8, stamp_s=t)
+                v.send_body_velocity(fwd, 0.0, up, yaw_change_rad=cmd.yaw_change_rad, stamp_s=t)
             else:
-                v.send_velocity((fwd, 0.0, -up), yaw_rate=-cmd.yaw_rate_radps, frame=8, stamp_s=t)
+                v.send_body_velocity(fwd, 0.0, up, yaw_rate_radps=cmd.yaw_rate_radps, stamp_s=t)
             self.trace.append([t, *pos, *(ap if ap is not None else [math.nan] * 3), *action, min_range])
             prev_action = action
             if medium == "air":

@@ -15,11 +15,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from controllers.beams import N_RANGES, RANGE_MAX_M
+from controllers.guided import NAV_STEP_S
 from controllers.rotation import wrap_pi
 
 OBS_DIM = 26
 ACT_DIM = 3
-STEP_S = 0.2
+STEP_S = NAV_STEP_S
 MAX_STEPS = 500
 ARRIVAL_M = 0.5
 COLLISION_RANGE_M = 0.5

@@ -1,5 +1,5 @@
 """The simulated HUAUV as a MAVLink autopilot: the MuJoCo sim and the geometric controller behind
-a MAVLink 2 endpoint that speaks like ArduCopter (and accepts PX4's OFFBOARD).
+a MAVLink 2 endpoint that speaks like ArduCopter (and accepts PX4's OFFBOARD where unambiguous).
 
 One loop, one thread, one control tick per iteration (100 Hz sim time):
 
@@ -7,26 +7,30 @@ One loop, one thread, one control tick per iteration (100 Hz sim time):
     guided target, failsafe) -> sim.step(one tick) with the controller as the inner-loop hook ->
     collect sensor messages -> send the telemetry that is due
 
-Behaviour (docs/mavlink.md has the full table):
+The parts (docs/mavlink.md has the full protocol): streams.py (the one STREAMS table),
+lockstep.py (the opt-in lockstep), sensors.py (sensor buffering and ages), battery.py (the
+battery model), controllers.guided (the guidance laws of GUIDED position targets, RTL and LAND),
+firmware_bridge.modes (mode numbers), firmware_bridge.params (the PARAM protocol's store).
+
+Behaviour:
 - Spawn hold: until first armed the vehicle is held at the task's start pose (sim.freeze), as
   the paper's Gazebo world spawns it; disarmed after that, the rotors stop and physics acts.
-- Arm/disarm by MAV_CMD_COMPONENT_ARM_DISARM. Disarming while airborne (not in water, no
-  contact) needs the force value 21196 in param2, as ArduPilot and PX4 require.
-- Modes: LOITER (hold; boot mode) and GUIDED; see firmware_bridge.modes.
-- GUIDED follows SET_POSITION_TARGET_LOCAL_NED (firmware_bridge.setpoints). A velocity target
-  older than GUID_TIMEOUT (3 s) of vehicle time stops the vehicle and holds, as ArduPilot does;
-  the next setpoint resumes.
-- Lockstep (with --speedup K != 1), while armed in GUIDED: a setpoint that carries
-  time_boot_ms = the vehicle time it answers lets the sim run at most `lockstep_period_s` of
-  vehicle time past that stamp, and the sim waits there for the next one; on becoming armed in
-  GUIDED it waits for the first. Where it waits it sends HEARTBEAT, OBSTACLE_DISTANCE,
-  DISTANCE_SENSOR and LOCAL_POSITION_NED of that instant (unless the streams just sent them;
-  and a HEARTBEAT each wall second of a longer wait), so the companion
-  always sees the time it must answer and a fresh observation. A companion stepping every 0.2 s
-  of vehicle time thus sees the same flight whatever the load on the machine. Without a stamped
-  setpoint for `lockstep_grace_s` (3 s) of wall time the sim runs free (and the 3 s failsafe fires in
-  vehicle time); unstamped setpoints (time_boot_ms = 0) never hold the sim back, and a client
-  that never stamps costs one grace period at each entry into GUIDED.
+- Home is the water surface below the spawn point: where this vehicle lands. HOME_POSITION,
+  GLOBAL_POSITION_INT.relative_alt, NAV_TAKEOFF's altitude and RTL_ALT are heights above it.
+- Arm/disarm by MAV_CMD_COMPONENT_ARM_DISARM. Arming needs the pre-arm checks (a position fix
+  in the last 1.5 s, IMU and attitude in the last 0.1 s; SYS_STATUS reports them) and a mode
+  that can arm (not RTL or LAND): MAV_RESULT_FAILED and a "PreArm:" STATUSTEXT otherwise,
+  unless forced (param2 21196). Disarming while airborne (not in water, no contact) needs the
+  force value too, as ArduPilot and PX4 require.
+- Modes (firmware_bridge.modes): LOITER/POSHOLD/BRAKE hold, GUIDED, RTL, LAND.
+- GUIDED follows SET_POSITION_TARGET_LOCAL_NED (firmware_bridge.setpoints) and
+  MAV_CMD_NAV_TAKEOFF (climb to param7 m above home, hold there). A velocity target older than
+  GUID_TIMEOUT (3 s) of vehicle time stops the vehicle and holds, as ArduPilot does; the next
+  setpoint resumes. MAV_CMD_NAV_LAND starts LAND, MAV_CMD_NAV_RETURN_TO_LAUNCH RTL.
+- Lockstep (lockstep.py): only for a client that opted in; a client's time_boot_ms is never
+  trusted otherwise. Where the sim waits it sends HEARTBEAT, OBSTACLE_DISTANCE, DISTANCE_SENSOR
+  and LOCAL_POSITION_NED of that instant (unless the streams just sent them; and a HEARTBEAT each
+  wall second of a longer wait), so the companion always sees the time it must answer.
 - Anything received that is malformed, hostile, not for us or not understood is dropped and
   counted (SYS_STATUS errors_*), never raised; the controller only ever gets finite setpoints.
 """
@@ -39,8 +43,9 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from controllers.measurements import AttitudeSample, BaroReading, DepthReading, ImuSample, PositionFix, UsblFix
+from controllers import guided
 from controllers.rotation import yaw_of_quat
 from controllers.types import VelocitySetpoint
 from firmware_bridge import frames, modes, telemetry
@@ -48,85 +53,41 @@ from firmware_bridge.clock import Clock, SystemClock
 from firmware_bridge.link import Link
 from firmware_bridge.params import HASH_CHECK, ParamStore
 from firmware_bridge.setpoints import GuidedTarget, Limits, decode_local_ned
+from firmware_bridge.sitl.battery import Battery, BatteryModel, rotor_shaft_power_w
+from firmware_bridge.sitl.lockstep import LOCKSTEP_COMMAND, Lockstep
+from firmware_bridge.sitl.sensors import SensorBuffer
+from firmware_bridge.sitl.streams import BY_ID, DEFAULT_RATES_HZ, LOCKSTEP_SNAPSHOT, STREAMS
 from sim.fast import ControllerHook
 
-# MAVLink enums used here (common.xml)
-MAV_TYPE_QUADROTOR = 2
-MAV_AUTOPILOT_ARDUPILOTMEGA = 3
-MAV_STATE_STANDBY = 3
-MAV_STATE_ACTIVE = 4
-MAV_STATE_CRITICAL = 5
-MAV_MODE_FLAG_SAFETY_ARMED = 128
-MAV_MODE_FLAG_STABILIZE_ENABLED = 16
-MAV_MODE_FLAG_GUIDED_ENABLED = 8
-MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
-MAV_RESULT_ACCEPTED = 0
-MAV_RESULT_DENIED = 2
-MAV_RESULT_UNSUPPORTED = 3
-MAV_RESULT_FAILED = 4
-MAV_PARAM_TYPE_REAL32 = 9
-MAV_SEVERITY_CRITICAL = 2
-MAV_SEVERITY_WARNING = 4
-MAV_SEVERITY_NOTICE = 5
-MAV_SEVERITY_INFO = 6
-MAV_CMD_DO_SET_MODE = 176
-MAV_CMD_COMPONENT_ARM_DISARM = 400
-MAV_CMD_GET_MESSAGE_INTERVAL = 510
-MAV_CMD_SET_MESSAGE_INTERVAL = 511
-MAV_CMD_REQUEST_MESSAGE = 512
-MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES = 520
+M = mavlink
 FORCE_DISARM_MAGIC = 21196
 UINT16_MAX = 65535
-MAV_FRAME_LOCAL_NED = 1
 # capabilities: PARAM_FLOAT | COMMAND_INT | SET_POSITION_TARGET_LOCAL_NED | MAVLINK2
-CAPABILITIES = 2 | 8 | 128 | 8192
-# SYS_STATUS sensor bits: gyro, accel, absolute pressure, GPS, laser position
-_SENSORS = 1 | 2 | 8 | 32 | 256
-
-# message id -> default rate (Hz, vehicle time); 0 = off until requested
-DEFAULT_RATES_HZ: dict[int, float] = {
-    0: 1.0,  # HEARTBEAT
-    1: 1.0,  # SYS_STATUS
-    30: 50.0,  # ATTITUDE
-    31: 0.0,  # ATTITUDE_QUATERNION
-    32: 50.0,  # LOCAL_POSITION_NED
-    105: 50.0,  # HIGHRES_IMU (the mean of the IMU samples since the last one)
-    24: 10.0,  # GPS_RAW_INT (air positioning; sent as fixes arrive, NO_FIX at 1 Hz without)
-    124: 2.0,  # GPS2_RAW (USBL, as above)
-    29: 50.0,  # SCALED_PRESSURE (barometer, in air)
-    137: 50.0,  # SCALED_PRESSURE2 (depth sensor, in water)
-    330: 5.0,  # OBSTACLE_DISTANCE (the 20 ranges)
-    132: 5.0,  # DISTANCE_SENSOR (the closest of them)
-    85: 10.0,  # POSITION_TARGET_LOCAL_NED (and once at the tick a new setpoint is actuated)
-    49: 0.2,  # GPS_GLOBAL_ORIGIN
-    242: 0.2,  # HOME_POSITION
-}
-STREAM_NAMES = {0: "HEARTBEAT", 1: "SYS_STATUS", 30: "ATTITUDE", 31: "ATTITUDE_QUATERNION",
-                32: "LOCAL_POSITION_NED", 105: "HIGHRES_IMU", 24: "GPS_RAW_INT", 124: "GPS2_RAW",
-                29: "SCALED_PRESSURE", 137: "SCALED_PRESSURE2", 330: "OBSTACLE_DISTANCE",
-                132: "DISTANCE_SENSOR", 85: "POSITION_TARGET_LOCAL_NED", 49: "GPS_GLOBAL_ORIGIN",
-                242: "HOME_POSITION"}
-# the order messages go out within a tick: LOCAL_POSITION_NED last, so a companion that steps
-# on it has everything of that tick already
-SEND_ORDER = (0, 1, 105, 30, 31, 24, 124, 29, 137, 330, 132, 85, 49, 242, 32)
-# one-shot replies to MAV_CMD_REQUEST_MESSAGE beyond the streams
-AUTOPILOT_VERSION_ID = 148
+CAPABILITIES = (M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+                | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2)
+_SENSORS = (M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+            | M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE | M.MAV_SYS_STATUS_SENSOR_GPS
+            | M.MAV_SYS_STATUS_SENSOR_LASER_POSITION | M.MAV_SYS_STATUS_AHRS | M.MAV_SYS_STATUS_SENSOR_BATTERY
+            | M.MAV_SYS_STATUS_PREARM_CHECK)
+PREARM_FIX_AGE_S = 1.5  # a position fix (air positioning or USBL) this recent
+PREARM_IMU_AGE_S = 0.1
+TAKEOFF_DONE_M = 0.2  # within this of the takeoff altitude: TAKEOFF ends (landed_state IN_AIR)
 
 
 @dataclass(frozen=True)
 class SitlConfig:
     sysid: int = 1
-    compid: int = 1  # MAV_COMP_ID_AUTOPILOT1
+    compid: int = M.MAV_COMP_ID_AUTOPILOT1
     speedup: float = 1.0  # vehicle seconds per wall second; math.inf: as fast as possible
     lockstep: bool | None = None  # None: on when speedup != 1
-    lockstep_period_s: float = 0.2  # how far past a stamped setpoint the sim may run
+    lockstep_period_s: float = guided.NAV_STEP_S  # how far past a stamped setpoint the sim may run
     lockstep_grace_s: float = 3.0  # wall seconds to wait for a stamped setpoint, then run free
     max_lag_s: float = 0.25  # wall seconds behind schedule before the schedule is rebased
     max_chunk_ticks: int = 2  # faster than real time: ticks per sim call (the 50 Hz telemetry period)
     params_per_tick: int = 10  # PARAM_VALUE messages per tick while a list is being sent
     max_reads_per_tick: int = 512  # datagrams read per service call (flood bound)
     statustext_per_s: float = 20.0  # wall rate limit of STATUSTEXT
-    origin: frames.GeoOrigin = field(default_factory=frames.GeoOrigin)
+    origin: frames.GeoOrigin = field(default_factory=frames.GeoOrigin)  # where world (0, 0, 0) is
 
     @property
     def lockstep_on(self) -> bool:
@@ -148,7 +109,10 @@ class SitlStats:
     lockstep_waits: int = 0
     lockstep_wait_wall_s: float = 0.0
     lockstep_timeouts: int = 0  # waits that ended because no stamped setpoint came in the grace time
+    lockstep_future_stamps: int = 0  # the lockstep client's stamps ahead of vehicle time (not stamps)
     statustext_dropped: int = 0
+    mode_vehicle_s: dict = field(default_factory=dict)  # armed vehicle seconds per mode name
+    mode_wall_s: dict = field(default_factory=dict)  # the wall seconds they took
 
 
 def _sat16(n: int) -> int:
@@ -188,6 +152,7 @@ class SitlAutopilot:
         self.log = log or (lambda s: None)
         self.stats = SitlStats()
         self.dt = float(sim.dt_ctrl_s)
+        self.water_z = float(getattr(sim, "water_z", 0.0))
         # vehicle state
         self.armed = False
         self.ever_armed = False
@@ -196,29 +161,22 @@ class SitlAutopilot:
         self.target: GuidedTarget | None = None
         self.target_t_s = -math.inf  # vehicle time the target arrived
         self.target_new = False
+        self.takeoff_z: float | None = None  # world z of a NAV_TAKEOFF in progress
         self.failsafe = False
         self.setpoint = VelocitySetpoint(np.zeros(3))
-        self.home = np.asarray(start_position_m, dtype=float)
+        start = np.asarray(start_position_m, dtype=float)
+        self.home = np.array([start[0], start[1], self.water_z])  # the surface below the spawn point
+        self._mode_anchor = start.copy()  # RTL: return altitude in [2]; LAND: the xy it holds
+        self._land_from_air = True
         sim.reset(tuple(float(x) for x in start_position_m), yaw_rad=float(start_yaw_rad))
         sim.freeze(True)
         sim.set_controller(None)
         sim.set_rotor_command(np.zeros(4) if self._in_water() else sim.rotor_speed_radps.copy())
-        # lockstep
-        self.stamp_s = -math.inf
-        self.stamp_wall = -math.inf
+        self.lockstep = Lockstep(self.cfg.lockstep_on, self.cfg.lockstep_period_s, self.cfg.lockstep_grace_s)
+        self.battery = Battery(BatteryModel(capacity_mah=self.params.bridge.battery_capacity_mah))
         # streams (interval in ticks, 0 = off) and sensor buffers
         self.intervals: dict[int, int] = {mid: self._ticks_of_hz(hz) for mid, hz in DEFAULT_RATES_HZ.items()}
-        self._imu: list[ImuSample] = []
-        self._att: AttitudeSample | None = None
-        self._pos_fix: PositionFix | None = None
-        self._usbl_fix: UsblFix | None = None
-        self._baro: BaroReading | None = None
-        self._depth: DepthReading | None = None
-        self._last_pos_fix_t = -math.inf
-        self._last_usbl_fix_t = -math.inf
-        self._last_nofix_sent = {24: -math.inf, 124: -math.inf}
-        self._ranges: tuple[np.ndarray, str] | None = None
-        self._ranges_t = -math.inf
+        self.sensors = SensorBuffer()
         self._sent_at: dict[int, int] = {}  # stream id -> tick it was last sent at
         self._param_queue: deque[int] = deque()
         self._status_tokens = self.cfg.statustext_per_s
@@ -227,6 +185,7 @@ class SitlAutopilot:
         self._deadline: float | None = None
         self.wall_start = self.clock.monotonic()
         self.sim_start = sim.time_s
+        self._acct_wall = self.wall_start
         self._controller_warned = False
 
     # -- helpers ---------------------------------------------------------------------------
@@ -242,6 +201,10 @@ class SitlAutopilot:
     def t(self) -> float:
         return self.sim.time_s
 
+    @property
+    def mode_name(self) -> str:
+        return modes.COPTER_NAMES.get(self.custom_mode, str(self.custom_mode))
+
     def _in_water(self) -> bool:
         return self.sim.submerged_fraction >= 0.5
 
@@ -250,6 +213,9 @@ class SitlAutopilot:
 
     def _yaw(self) -> float:
         return yaw_of_quat(self.sim.d.qpos[3:7])
+
+    def _guided_armed(self) -> bool:
+        return self.armed and self.behaviour == modes.GUIDED
 
     def statustext(self, severity: int, text: str) -> None:
         now = self.clock.monotonic()
@@ -263,6 +229,40 @@ class SitlAutopilot:
         self._status_tokens -= 1.0
         self.mav.statustext_send(severity, text.encode("ascii", "replace")[:50])
 
+    # -- health ----------------------------------------------------------------------------
+    def health(self) -> dict[str, bool]:
+        """The checks SYS_STATUS reports and arming needs, from what the sensors last said."""
+        t, s = self.t, self.sensors
+        h = {
+            "imu": t - s.imu_t <= PREARM_IMU_AGE_S,
+            "attitude": t - s.att_t <= PREARM_IMU_AGE_S and self.stats.controller_invalid == 0,
+            "pressure": t - s.pressure_t <= 1.0,
+            "position_fix": s.fix_age_s(t) <= PREARM_FIX_AGE_S,
+            "battery": self.battery.remaining > 0.1,
+        }
+        h["prearm"] = h["imu"] and h["attitude"] and h["position_fix"] and h["battery"]
+        return h
+
+    def _health_bits(self) -> int:
+        h = self.health()
+        bits = M.MAV_SYS_STATUS_SENSOR_LASER_POSITION
+        for name, bit in (("imu", M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL),
+                          ("attitude", M.MAV_SYS_STATUS_AHRS), ("pressure", M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE),
+                          ("position_fix", M.MAV_SYS_STATUS_SENSOR_GPS), ("battery", M.MAV_SYS_STATUS_SENSOR_BATTERY),
+                          ("prearm", M.MAV_SYS_STATUS_PREARM_CHECK)):
+            if h[name]:
+                bits |= bit
+        return bits
+
+    def landed_state(self) -> int:
+        if not self.armed:
+            return M.MAV_LANDED_STATE_ON_GROUND
+        if self.behaviour == modes.LAND:
+            return M.MAV_LANDED_STATE_LANDING
+        if self.takeoff_z is not None and self.behaviour == modes.GUIDED:
+            return M.MAV_LANDED_STATE_TAKEOFF
+        return M.MAV_LANDED_STATE_IN_AIR
+
     # -- the loop --------------------------------------------------------------------------
     def stop(self) -> None:
         self._running = False
@@ -270,6 +270,7 @@ class SitlAutopilot:
     def run(self, until_sim_s: float | None = None) -> None:
         self._running = True
         self.wall_start = self.clock.monotonic()
+        self._acct_wall = self.wall_start
         self.sim_start = self.t
         self._deadline = self.wall_start
         while self._running and (until_sim_s is None or self.t < until_sim_s - 1e-9):
@@ -277,15 +278,6 @@ class SitlAutopilot:
             if not self._running:
                 break
             self.step_once(self._chunk_ticks())  # again: what arrived may have changed it
-
-    def _lockstep_active(self, now: float) -> bool:
-        return (self.cfg.lockstep_on and self.armed and self.behaviour == modes.GUIDED
-                and now - self.stamp_wall <= self.cfg.lockstep_grace_s)
-
-    def _lockstep_blocked(self, now: float) -> bool:
-        if not self._lockstep_active(now):
-            return False
-        return self.t + self.dt > self.stamp_s + self.cfg.lockstep_period_s + 1e-6
 
     def _chunk_ticks(self) -> int:
         """Ticks to step in one sim call. Real time: 1 (a setpoint acts at the next tick).
@@ -299,48 +291,46 @@ class SitlAutopilot:
                 g = math.gcd(g, k)
         n = self.stats.ticks
         c = g - n % g  # back onto the streams' grid
-        if self._lockstep_active(self.clock.monotonic()):
-            left = int(round((self.stamp_s + self.cfg.lockstep_period_s - self.t) / self.dt))
-            c = min(c, max(1, left))
+        if self.lockstep.active(self.clock.monotonic(), self._guided_armed()):
+            c = min(c, max(1, self.lockstep.ticks_left(self.t, self.dt)))
         return max(1, c)
 
     def _service_until_due(self, n_ticks: int = 1) -> None:
         k = self.cfg.speedup
         step_wall = 0.0 if math.isinf(k) else n_ticks * self.dt / k
         self._deadline = (self._deadline if self._deadline is not None else self.clock.monotonic()) + step_wall
+        ls = self.lockstep
         waited = False
         t_wait0 = None
         hb_wall = -math.inf
         while True:
             self._service(0.0)
             now = self.clock.monotonic()
-            blocked = self._lockstep_blocked(now)
+            blocked = ls.blocked(self.t, self.dt, now, self._guided_armed())
             if not blocked and now >= self._deadline:
                 break
             if blocked:
                 if t_wait0 is None:
                     t_wait0 = now
                     self.stats.lockstep_waits += 1
-                    # what the companion needs to answer this instant (LOCAL_POSITION_NED last)
-                    for mid in (0, 330, 132, 32):
+                    for mid in LOCKSTEP_SNAPSHOT:  # what the companion needs to answer this instant
                         if self._sent_at.get(mid) != self.stats.ticks:
                             self._send_stream(mid)
                     hb_wall = now
                 elif now - hb_wall >= 1.0:  # a long wait: keep the link alive for ground stations
-                    self._send_stream(0)
+                    self._send_stream(M.MAVLINK_MSG_ID_HEARTBEAT)
                     hb_wall = now
                 waited = True
-                timeout = min(0.05, self.stamp_wall + self.cfg.lockstep_grace_s - now)
+                timeout = min(0.05, ls.stamp_wall + ls.grace_s - now)
             else:
                 timeout = self._deadline - now
             self.link.wait(max(0.0, timeout))
         now = self.clock.monotonic()
         if t_wait0 is not None:
             self.stats.lockstep_wait_wall_s += now - t_wait0
-            if self.armed and self.behaviour == modes.GUIDED and not self._lockstep_active(now):
+            if self._guided_armed() and not ls.active(now, True):
                 self.stats.lockstep_timeouts += 1
-                self.statustext(MAV_SEVERITY_WARNING,
-                                f"lockstep: no setpoint for {self.cfg.lockstep_grace_s:g} s, running free")
+                self.statustext(M.MAV_SEVERITY_WARNING, f"lockstep: no setpoint for {ls.grace_s:g} s, running free")
         if waited or now - self._deadline > self.cfg.max_lag_s:
             self._deadline = now  # rebase: no sprint to catch up after a wait or a stall
 
@@ -359,64 +349,106 @@ class SitlAutopilot:
         self._update_setpoint()
         if self.target_new:
             self.target_new = False
-            self._send_position_target()  # the new setpoint is actuated from this tick
+            self.send_position_target()  # the new setpoint is actuated from this tick
         hook = None
         if self.armed:
             hook = ControllerHook(self.controller, self.setpoint, self.dt)
             self.sim.set_controller(hook)
+        mode = self.mode_name if self.armed else None
         self.sim.step(n_ticks * self.dt)
         if hook is not None and hook.refused_ticks:
             self.stats.controller_invalid += hook.refused_ticks
             if not self._controller_warned:
                 self._controller_warned = True
-                self.statustext(MAV_SEVERITY_WARNING, "controller refused its inputs; last command held")
+                self.statustext(M.MAV_SEVERITY_WARNING, "controller refused its inputs; last command held")
         self.stats.ticks += n_ticks
-        self._collect()
+        power = rotor_shaft_power_w(getattr(self.sim, "thrust_n", np.zeros(4)), self.sim.rotor_speed_radps,
+                                    self.sim.p.moment_constant_m) if self.armed else 0.0
+        self.battery.step(power, n_ticks * self.dt)
+        now = self.clock.monotonic()
+        if mode is not None:
+            st = self.stats
+            st.mode_vehicle_s[mode] = st.mode_vehicle_s.get(mode, 0.0) + n_ticks * self.dt
+            st.mode_wall_s[mode] = st.mode_wall_s.get(mode, 0.0) + (now - self._acct_wall)
+        self._acct_wall = now
+        self.sensors.collect(self.sim.drain_measurements())
+        self._check_landed()
         self._send_params()
         self._send_streams()
 
-    # -- control ---------------------------------------------------------------------------
+    # -- control: the GUIDED adapter and the autonomous modes ------------------------------
     def _limits(self) -> Limits:
         b = self.params.bridge
         return Limits(b.max_speed_xy_mps, b.max_speed_z_mps, b.max_yaw_rate_radps)
 
-    def _update_setpoint(self) -> None:
-        if not self.armed:
-            return
-        tgt = self.target if self.behaviour == modes.GUIDED else None
+    def _guided_setpoint(self) -> VelocitySetpoint:
+        tgt = self.target
         if tgt is not None and tgt.is_velocity:
             age = self.t - self.target_t_s
             if age > self.params.bridge.setpoint_timeout_s + 1e-9:
                 if not self.failsafe:
                     self.failsafe = True
                     self.stats.failsafes += 1
-                    self.statustext(MAV_SEVERITY_WARNING,
+                    self.statustext(M.MAV_SEVERITY_WARNING,
                                     f"GUIDED: no setpoint for {self.params.bridge.setpoint_timeout_s:g} s, hold")
                 tgt = None
         if tgt is None:
-            sp = VelocitySetpoint(np.zeros(3))
+            return VelocitySetpoint(np.zeros(3))
+        b = self.params.bridge
+        pos = self.sim.d.qpos[0:3]
+        if tgt.position_m is not None:
+            v = guided.position_velocity(tgt.position_m, pos, b.position_p_gain_ps, b.max_speed_xy_mps,
+                                         b.max_speed_z_mps, tgt.velocity_mps)
+            if self.takeoff_z is not None and abs(pos[2] - self.takeoff_z) < TAKEOFF_DONE_M:
+                self.takeoff_z = None
+                self.statustext(M.MAV_SEVERITY_INFO, f"Takeoff complete at {pos[2] - self.home[2]:.2f} m")
         else:
-            if tgt.position_m is not None:
-                b = self.params.bridge
-                err = tgt.position_m - self.sim.d.qpos[0:3]
-                v = b.position_p_gain_ps * err
-                if tgt.velocity_mps is not None:
-                    v = v + tgt.velocity_mps
-                h = math.hypot(v[0], v[1])
-                if h > b.max_speed_xy_mps:
-                    v[:2] *= b.max_speed_xy_mps / h
-                v[2] = min(max(v[2], -b.max_speed_z_mps), b.max_speed_z_mps)
-            else:
-                v = tgt.velocity_mps.copy()
-            if tgt.yaw_rad is not None:
-                sp = VelocitySetpoint(v, yaw_rad=float(tgt.yaw_rad))
-            elif tgt.yaw_rate_radps is not None:
-                sp = VelocitySetpoint(v, yaw_rate_radps=float(tgt.yaw_rate_radps))
-            else:
-                sp = VelocitySetpoint(v)
+            v = tgt.velocity_mps.copy()
+        if tgt.yaw_rad is not None:
+            return VelocitySetpoint(v, yaw_rad=float(tgt.yaw_rad))
+        if tgt.yaw_rate_radps is not None:
+            return VelocitySetpoint(v, yaw_rate_radps=float(tgt.yaw_rate_radps))
+        return VelocitySetpoint(v)
+
+    def _update_setpoint(self) -> None:
+        if not self.armed:
+            return
+        b = self.params.bridge
+        pos = self.sim.d.qpos[0:3]
+        if self.behaviour == modes.GUIDED:
+            sp = self._guided_setpoint()
+        elif self.behaviour == modes.RTL:
+            v, _ = guided.return_velocity(pos, self.home[:2], self._mode_anchor[2], b.position_p_gain_ps,
+                                          b.max_speed_xy_mps, b.max_speed_z_mps)
+            sp = VelocitySetpoint(v)
+        elif self.behaviour == modes.LAND:
+            sp = VelocitySetpoint(guided.land_velocity(pos, self._mode_anchor[:2], self.water_z, b.land_speed_mps,
+                                                       b.position_p_gain_ps, b.max_speed_xy_mps))
+        else:
+            sp = VelocitySetpoint(np.zeros(3))
         if not np.isfinite(sp.velocity_mps).all():  # cannot happen; the last line of defence
             sp = VelocitySetpoint(np.zeros(3))
         self.setpoint = sp
+
+    def _check_landed(self) -> None:
+        """LAND ends on the water: touching it from the air (half the hull in), or reaching the
+        surface from under water (the hull breaking it); then the rotors stop and it floats."""
+        if not (self.armed and self.behaviour == modes.LAND):
+            return
+        frac = self.sim.submerged_fraction
+        if (frac >= 0.5) if self._land_from_air else (frac <= 0.99):
+            self.disarm()
+            self.statustext(M.MAV_SEVERITY_INFO, "LAND: on the water surface, disarmed")
+
+    def prearm_failure(self) -> str | None:
+        h = self.health()
+        if self.behaviour in (modes.RTL, modes.LAND):
+            return f"mode {self.mode_name} not armable"
+        for name, text in (("position_fix", "no position fix"), ("imu", "no IMU data"),
+                           ("attitude", "attitude not healthy"), ("battery", "battery low")):
+            if not h[name]:
+                return text
+        return None
 
     def arm(self) -> None:
         if self.armed:
@@ -427,16 +459,12 @@ class SitlAutopilot:
             self.sim.freeze(False)
         self.controller.reset()
         self.target = None
+        self.takeoff_z = None
         self.failsafe = False
         self.setpoint = VelocitySetpoint(np.zeros(3))
         if self.behaviour == modes.GUIDED:
-            self._engage_lockstep()
-        self.statustext(MAV_SEVERITY_INFO, "Arming motors")
-
-    def _engage_lockstep(self) -> None:
-        """Armed in GUIDED: wait here (up to the grace period) for the first stamped setpoint."""
-        self.stamp_s = self.t - self.cfg.lockstep_period_s
-        self.stamp_wall = self.clock.monotonic()
+            self.lockstep.engage(self.t, self.clock.monotonic())
+        self.statustext(M.MAV_SEVERITY_INFO, "Arming motors")
 
     def disarm(self) -> None:
         if not self.armed:
@@ -445,19 +473,42 @@ class SitlAutopilot:
         self.sim.set_controller(None)
         self.sim.set_rotor_command(np.zeros(4))
         self.target = None
-        self.statustext(MAV_SEVERITY_INFO, "Disarming motors")
+        self.takeoff_z = None
+        self.statustext(M.MAV_SEVERITY_INFO, "Disarming motors")
 
     def set_behaviour(self, req: modes.ModeRequest) -> None:
         changed = req.custom_mode != self.custom_mode
         self.behaviour, self.custom_mode = req.behaviour, req.custom_mode
         if changed:
             self.target = None
+            self.takeoff_z = None
             self.failsafe = False
-            self.stamp_s, self.stamp_wall = -math.inf, -math.inf
-            if self.armed and self.behaviour == modes.GUIDED:
-                self._engage_lockstep()
-            name = modes.COPTER_NAMES.get(req.custom_mode, str(req.custom_mode))
-            self.statustext(MAV_SEVERITY_INFO, f"Mode {name}")
+            self.lockstep.release()
+            pos = self.sim.d.qpos[0:3].copy()
+            self._mode_anchor = pos
+            if self.behaviour == modes.RTL:  # return at RTL_ALT above home, or higher if already higher
+                self._mode_anchor[2] = max(self.home[2] + self.params.bridge.rtl_altitude_m, float(pos[2]))
+            self._land_from_air = bool(pos[2] >= self.water_z)
+            if self._guided_armed():
+                self.lockstep.engage(self.t, self.clock.monotonic())
+            self.statustext(M.MAV_SEVERITY_INFO, f"Mode {self.mode_name}")
+
+    def _takeoff(self, altitude_m: float) -> int:
+        if not self._guided_armed():
+            self.statustext(M.MAV_SEVERITY_WARNING, "Takeoff refused: arm in GUIDED first")
+            return M.MAV_RESULT_FAILED
+        z = self.home[2] + altitude_m
+        top = getattr(getattr(getattr(self.sim, "scenario", None), "tank", None), "top_z", math.inf)
+        if not (math.isfinite(altitude_m) and altitude_m > 0 and z <= top - 0.3):
+            self.statustext(M.MAV_SEVERITY_WARNING, f"Takeoff refused: altitude {altitude_m:g} m")
+            return M.MAV_RESULT_DENIED
+        pos = self.sim.d.qpos[0:3]
+        self.target = GuidedTarget(None, np.array([pos[0], pos[1], z]), None, None, 0, False)
+        self.target_t_s = self.t
+        self.takeoff_z = z
+        self.failsafe = False
+        self.statustext(M.MAV_SEVERITY_INFO, f"Takeoff to {altitude_m:.2f} m")
+        return M.MAV_RESULT_ACCEPTED
 
     # -- receiving -------------------------------------------------------------------------
     def _for_us(self, target_system, target_component=None) -> bool:
@@ -484,41 +535,57 @@ class SitlAutopilot:
         else:
             p = [msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7]
         p = [float(v) for v in p]
-        result = self._command(cmd, p)
-        if result not in (MAV_RESULT_ACCEPTED,):
-            self.stats.rejected += 1
         src = msg.get_srcSystem(), msg.get_srcComponent()
+        result = self._command(cmd, p, src)
+        if result != M.MAV_RESULT_ACCEPTED:
+            self.stats.rejected += 1
         self.mav.command_ack_send(cmd & 0xFFFF, result, 0, 0, src[0], src[1])
-        if result == MAV_RESULT_ACCEPTED:
+        if result == M.MAV_RESULT_ACCEPTED:
             self._after_command(cmd, p)
 
-    def _command(self, cmd: int, p: list[float]) -> int:
-        if cmd == MAV_CMD_COMPONENT_ARM_DISARM:
+    def _command(self, cmd: int, p: list[float], src: tuple[int, int]) -> int:
+        if cmd == M.MAV_CMD_COMPONENT_ARM_DISARM:
             if p[0] == 1.0:
+                why = None if p[1] == FORCE_DISARM_MAGIC or self.armed else self.prearm_failure()
+                if why is not None:
+                    self.statustext(M.MAV_SEVERITY_CRITICAL, f"PreArm: {why}")
+                    return M.MAV_RESULT_FAILED
                 self.arm()
-                return MAV_RESULT_ACCEPTED
+                return M.MAV_RESULT_ACCEPTED
             if p[0] == 0.0:
                 if self.armed and self._airborne() and p[1] != FORCE_DISARM_MAGIC:
-                    self.statustext(MAV_SEVERITY_WARNING, "Disarm refused: airborne (force: 21196)")
-                    return MAV_RESULT_DENIED
+                    self.statustext(M.MAV_SEVERITY_WARNING, "Disarm refused: airborne (force: 21196)")
+                    return M.MAV_RESULT_DENIED
                 self.disarm()
-                return MAV_RESULT_ACCEPTED
-            return MAV_RESULT_DENIED
-        if cmd == MAV_CMD_DO_SET_MODE:
+                return M.MAV_RESULT_ACCEPTED
+            return M.MAV_RESULT_DENIED
+        if cmd == M.MAV_CMD_DO_SET_MODE:
             if not all(math.isfinite(v) for v in p[:3]):
-                return MAV_RESULT_DENIED
+                return M.MAV_RESULT_DENIED
             req = modes.decode_set_mode(p[0], p[1], p[2]) if max(abs(v) for v in p[:3]) < 2**32 else None
             if req is None:
-                return MAV_RESULT_DENIED
+                return M.MAV_RESULT_DENIED
             self.set_behaviour(req)
-            return MAV_RESULT_ACCEPTED
-        if cmd == MAV_CMD_SET_MESSAGE_INTERVAL:
+            return M.MAV_RESULT_ACCEPTED
+        if cmd == M.MAV_CMD_NAV_TAKEOFF:
+            return self._takeoff(p[6])
+        if cmd == M.MAV_CMD_NAV_LAND:
+            self.set_behaviour(modes.ModeRequest(modes.LAND, modes.COPTER_LAND))
+            return M.MAV_RESULT_ACCEPTED
+        if cmd == M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            self.set_behaviour(modes.ModeRequest(modes.RTL, modes.COPTER_RTL))
+            return M.MAV_RESULT_ACCEPTED
+        if cmd == LOCKSTEP_COMMAND:
+            if p[0] not in (0.0, 1.0):
+                return M.MAV_RESULT_DENIED
+            return M.MAV_RESULT_ACCEPTED if self.lockstep.opt_in(src, p[0] == 1.0) else M.MAV_RESULT_DENIED
+        if cmd == M.MAV_CMD_SET_MESSAGE_INTERVAL:
             mid, interval = p[0], p[1]
             if not (math.isfinite(mid) and math.isfinite(interval)) or int(mid) != mid:
-                return MAV_RESULT_DENIED
+                return M.MAV_RESULT_DENIED
             mid = int(mid)
             if mid not in DEFAULT_RATES_HZ:
-                return MAV_RESULT_UNSUPPORTED
+                return M.MAV_RESULT_UNSUPPORTED
             if interval == -1:
                 self.intervals[mid] = 0
             elif interval == 0:
@@ -526,35 +593,35 @@ class SitlAutopilot:
             elif 0 < interval <= 1e9:
                 self.intervals[mid] = self._ticks_of_us(interval)
             else:
-                return MAV_RESULT_DENIED
-            return MAV_RESULT_ACCEPTED
-        if cmd == MAV_CMD_GET_MESSAGE_INTERVAL:
+                return M.MAV_RESULT_DENIED
+            return M.MAV_RESULT_ACCEPTED
+        if cmd == M.MAV_CMD_GET_MESSAGE_INTERVAL:
             if not math.isfinite(p[0]) or int(p[0]) not in DEFAULT_RATES_HZ:
-                return MAV_RESULT_UNSUPPORTED if math.isfinite(p[0]) else MAV_RESULT_DENIED
-            return MAV_RESULT_ACCEPTED
-        if cmd == MAV_CMD_REQUEST_MESSAGE:
+                return M.MAV_RESULT_UNSUPPORTED if math.isfinite(p[0]) else M.MAV_RESULT_DENIED
+            return M.MAV_RESULT_ACCEPTED
+        if cmd == M.MAV_CMD_REQUEST_MESSAGE:
             if not math.isfinite(p[0]) or p[0] != int(p[0]):
-                return MAV_RESULT_DENIED
+                return M.MAV_RESULT_DENIED
             mid = int(p[0])
-            return MAV_RESULT_ACCEPTED if mid in DEFAULT_RATES_HZ or mid == AUTOPILOT_VERSION_ID \
-                else MAV_RESULT_UNSUPPORTED
-        if cmd == MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
-            return MAV_RESULT_ACCEPTED
-        return MAV_RESULT_UNSUPPORTED
+            return M.MAV_RESULT_ACCEPTED if mid in DEFAULT_RATES_HZ or mid == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION \
+                else M.MAV_RESULT_UNSUPPORTED
+        if cmd == M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            return M.MAV_RESULT_ACCEPTED
+        return M.MAV_RESULT_UNSUPPORTED
 
     def _after_command(self, cmd: int, p: list[float]) -> None:
         """Replies that follow the ACK (the protocol's order)."""
-        if cmd == MAV_CMD_GET_MESSAGE_INTERVAL:
+        if cmd == M.MAV_CMD_GET_MESSAGE_INTERVAL:
             mid = int(p[0])
             n = self.intervals[mid]
             self.mav.message_interval_send(mid, int(round(n * self.dt * 1e6)) if n else -1)
-        elif cmd == MAV_CMD_REQUEST_MESSAGE:
+        elif cmd == M.MAV_CMD_REQUEST_MESSAGE:
             mid = int(p[0])
-            if mid == AUTOPILOT_VERSION_ID:
+            if mid == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
                 self._send_autopilot_version()
             else:
                 self._send_stream(mid, forced=True)
-        elif cmd == MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+        elif cmd == M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             self._send_autopilot_version()
 
     def _h_set_mode(self, msg) -> None:
@@ -565,16 +632,16 @@ class SitlAutopilot:
         src = msg.get_srcSystem(), msg.get_srcComponent()
         if req is None:
             self.stats.rejected += 1
-            self.mav.command_ack_send(MAV_CMD_DO_SET_MODE, MAV_RESULT_DENIED, 0, 0, src[0], src[1])
+            self.mav.command_ack_send(M.MAV_CMD_DO_SET_MODE, M.MAV_RESULT_DENIED, 0, 0, src[0], src[1])
             return
         self.set_behaviour(req)
-        self.mav.command_ack_send(MAV_CMD_DO_SET_MODE, MAV_RESULT_ACCEPTED, 0, 0, src[0], src[1])
+        self.mav.command_ack_send(M.MAV_CMD_DO_SET_MODE, M.MAV_RESULT_ACCEPTED, 0, 0, src[0], src[1])
 
     def _h_set_position_target(self, msg) -> None:
         if not self._for_us(msg.target_system, msg.target_component):
             self.stats.foreign += 1
             return
-        if not (self.armed and self.behaviour == modes.GUIDED):
+        if not self._guided_armed():
             self.stats.rejected += 1
             return
         tgt, reason = decode_local_ned(msg, self.sim.d.qpos[0:3].copy(), self._yaw(), self._limits())
@@ -586,14 +653,14 @@ class SitlAutopilot:
         self.target = tgt
         self.target_t_s = self.t
         self.target_new = True
+        self.takeoff_z = None
         if self.failsafe:
             self.failsafe = False
-            self.statustext(MAV_SEVERITY_INFO, "GUIDED: setpoints resumed")
-        if tgt.stamp_ms > 0:
-            stamp = min(tgt.stamp_ms * 1e-3, self.t)
-            if stamp >= self.stamp_s or self.clock.monotonic() - self.stamp_wall > self.cfg.lockstep_grace_s:
-                self.stamp_s = stamp
-            self.stamp_wall = self.clock.monotonic()
+            self.statustext(M.MAV_SEVERITY_INFO, "GUIDED: setpoints resumed")
+        ls = self.lockstep
+        before = ls.future_stamps
+        ls.on_setpoint((msg.get_srcSystem(), msg.get_srcComponent()), tgt.stamp_ms, self.t, self.clock.monotonic())
+        self.stats.lockstep_future_stamps += ls.future_stamps - before
 
     def _h_param_request_list(self, msg) -> None:
         if not self._for_us(msg.target_system, msg.target_component):
@@ -614,7 +681,7 @@ class SitlAutopilot:
         if idx < 0:
             name = self._param_id(msg.param_id)
             if name == HASH_CHECK:
-                self.mav.param_value_send(HASH_CHECK.encode(), self.params.hash_value(), MAV_PARAM_TYPE_REAL32,
+                self.mav.param_value_send(HASH_CHECK.encode(), self.params.hash_value(), M.MAV_PARAM_TYPE_REAL32,
                                           len(self.params), UINT16_MAX)  # index -1 as uint16
                 return
             idx = self.params.index_of(name)
@@ -637,7 +704,7 @@ class SitlAutopilot:
             self.controller.set_gains(self.params.gains)
         else:
             self.stats.rejected += 1
-            self.statustext(MAV_SEVERITY_WARNING, reason[:50])
+            self.statustext(M.MAV_SEVERITY_WARNING, reason[:50])
         self._send_param(idx)
 
     def _h_mission_request_list(self, msg) -> None:
@@ -645,7 +712,7 @@ class SitlAutopilot:
             self.stats.foreign += 1
             return
         mtype = int(getattr(msg, "mission_type", 0))
-        if mtype not in (0, 1, 2):
+        if mtype not in (M.MAV_MISSION_TYPE_MISSION, M.MAV_MISSION_TYPE_FENCE, M.MAV_MISSION_TYPE_RALLY):
             self.stats.rejected += 1
             return
         src = msg.get_srcSystem(), msg.get_srcComponent()
@@ -657,28 +724,10 @@ class SitlAutopilot:
 
     _HANDLERS: dict = {}
 
-    # -- sensors ---------------------------------------------------------------------------
-    def _collect(self) -> None:
-        for m in self.sim.drain_measurements():
-            if isinstance(m, ImuSample):
-                self._imu.append(m)
-            elif isinstance(m, AttitudeSample):
-                self._att = m
-            elif isinstance(m, PositionFix):
-                self._pos_fix = m
-                self._last_pos_fix_t = m.t_s
-            elif isinstance(m, UsblFix):
-                self._usbl_fix = m
-                self._last_usbl_fix_t = m.t_s
-            elif isinstance(m, BaroReading):
-                self._baro = m
-            elif isinstance(m, DepthReading):
-                self._depth = m
-
     # -- sending ---------------------------------------------------------------------------
     def _send_param(self, idx: int) -> None:
         s = self.params.specs[idx]
-        self.mav.param_value_send(s.name.encode(), self.params.value(idx), MAV_PARAM_TYPE_REAL32,
+        self.mav.param_value_send(s.name.encode(), self.params.value(idx), M.MAV_PARAM_TYPE_REAL32,
                                   len(self.params), idx)
 
     def _send_params(self) -> None:
@@ -687,34 +736,40 @@ class SitlAutopilot:
 
     def _send_streams(self) -> None:
         n = self.stats.ticks
-        for mid in SEND_ORDER:
-            k = self.intervals.get(mid, 0)
+        for s in STREAMS:
+            k = self.intervals.get(s.id, 0)
             if k and n % k == 0:  # the chunking lands on every due tick
-                self._send_stream(mid)
-                self._sent_at[mid] = n
+                s.encode(self, False)
+                self._sent_at[s.id] = n
+
+    def _send_stream(self, mid: int, forced: bool = False) -> None:
+        BY_ID[mid].encode(self, forced)
 
     def _send_autopilot_version(self) -> None:
         uid2 = [0] * 18
         self.mav.autopilot_version_send(CAPABILITIES, (0 << 24) | (1 << 16), 0, 0, 0, [0] * 8, [0] * 8, [0] * 8,
                                         0, 0, self.cfg.sysid, uid2)
 
-    def _heartbeat(self):
-        base = MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | MAV_MODE_FLAG_STABILIZE_ENABLED | MAV_MODE_FLAG_GUIDED_ENABLED
+    def heartbeat_msg(self):
+        base = (M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | M.MAV_MODE_FLAG_STABILIZE_ENABLED
+                | M.MAV_MODE_FLAG_GUIDED_ENABLED)
         if self.armed:
-            base |= MAV_MODE_FLAG_SAFETY_ARMED
-        status = MAV_STATE_CRITICAL if self.failsafe else MAV_STATE_ACTIVE if self.armed else MAV_STATE_STANDBY
-        return self.mav.heartbeat_encode(MAV_TYPE_QUADROTOR, MAV_AUTOPILOT_ARDUPILOTMEGA, base, self.custom_mode,
+            base |= M.MAV_MODE_FLAG_SAFETY_ARMED
+        status = M.MAV_STATE_CRITICAL if self.failsafe else M.MAV_STATE_ACTIVE if self.armed else M.MAV_STATE_STANDBY
+        return self.mav.heartbeat_encode(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_ARDUPILOTMEGA, base, self.custom_mode,
                                          status, 3)
 
-    def _sys_status(self):
+    def sys_status_msg(self):
         ls = self.link.stats
         s = self.stats
+        b = self.battery
         drop = int(10000 * ls.bad_datagrams / ls.datagrams) if ls.datagrams else 0
-        return self.mav.sys_status_encode(_SENSORS, _SENSORS, _SENSORS, 0, UINT16_MAX, -1, -1, _sat16(drop),
+        return self.mav.sys_status_encode(_SENSORS, _SENSORS, self._health_bits(), 0, _sat16(round(b.voltage_v * 1e3)),
+                                          int(round(b.current_a * 100)), int(round(100 * b.remaining)), _sat16(drop),
                                           _sat16(ls.bad_datagrams), _sat16(ls.bad_frames), _sat16(s.rejected),
                                           _sat16(s.handler_errors), _sat16(s.failsafes), 0, 0, 0)
 
-    def _send_position_target(self) -> None:
+    def send_position_target(self) -> None:
         sp = self.setpoint
         v = frames.enu_to_ned(sp.velocity_mps)
         mask = 0x0DC7
@@ -723,97 +778,33 @@ class SitlAutopilot:
             mask, yaw = 0x09C7, frames.yaw_enu_to_ned(sp.yaw_rad)
         elif not math.isnan(sp.yaw_rate_radps):
             mask, yaw_rate = 0x05C7, -sp.yaw_rate_radps
-        self.mav.position_target_local_ned_send(telemetry.msec(self.t), MAV_FRAME_LOCAL_NED, mask, 0.0, 0.0, 0.0,
+        self.mav.position_target_local_ned_send(telemetry.msec(self.t), M.MAV_FRAME_LOCAL_NED, mask, 0.0, 0.0, 0.0,
                                                 float(v[0]), float(v[1]), float(v[2]), 0.0, 0.0, 0.0, yaw, yaw_rate)
-
-    def _send_stream(self, mid: int, forced: bool = False) -> None:
-        mav, t, sim = self.mav, self.t, self.sim
-        if mid == 0:
-            mav.send(self._heartbeat())
-        elif mid == 1:
-            mav.send(self._sys_status())
-        elif mid == 30:
-            q = self._att.quat_wxyz if self._att is not None else sim.d.qpos[3:7]
-            ta = self._att.t_s if self._att is not None else t
-            mav.send(telemetry.attitude(mav, ta, q, sim.d.qvel[3:6]))
-        elif mid == 31:
-            q = sim.d.qpos[3:7]
-            qn = frames.rot_to_quat(frames.rot_enu_flu_to_ned_frd(frames.quat_to_rot(q)))
-            w = frames.flu_to_frd(sim.d.qvel[3:6])
-            mav.attitude_quaternion_send(telemetry.msec(t), *(float(c) for c in qn), float(w[0]), float(w[1]),
-                                         float(w[2]), [0.0, 0.0, 0.0, 0.0])
-        elif mid == 32:
-            mav.send(telemetry.local_position_ned(mav, t, sim.d.qpos[0:3], sim.d.qvel[0:3]))
-        elif mid == 105:
-            if self._imu:
-                g = np.mean([s.gyro_radps for s in self._imu], axis=0)
-                a = np.mean([s.accel_mps2 for s in self._imu], axis=0)
-                mav.send(telemetry.highres_imu(mav, self._imu[-1].t_s, g, a))
-                self._imu = []
-        elif mid == 24:
-            self._send_fix(24, self._pos_fix, self._last_pos_fix_t, forced)
-            self._pos_fix = None
-        elif mid == 124:
-            self._send_fix(124, self._usbl_fix, self._last_usbl_fix_t, forced)
-            self._usbl_fix = None
-        elif mid == 29:
-            if self._baro is not None:
-                mav.send(telemetry.scaled_pressure_baro(mav, self._baro))
-                self._baro = None
-        elif mid == 137:
-            if self._depth is not None:
-                mav.send(telemetry.scaled_pressure_depth(mav, self._depth))
-                self._depth = None
-        elif mid in (330, 132):
-            if self._ranges is None or self._ranges_t != t:
-                self._ranges = sim.obs_ranges()
-                self._ranges_t = t
-            r, kind = self._ranges
-            if mid == 330:
-                layout = self.range_layouts.get(kind, telemetry.RangeLayout(0.0, 0.0))
-                mav.send(telemetry.obstacle_distance(mav, t, r, kind, layout))
-            else:
-                az = self.beam_az.get(kind, np.zeros(telemetry.N_RANGES))
-                mav.send(telemetry.distance_sensor(mav, t, r, kind, az))
-        elif mid == 85:
-            if self.armed:
-                self._send_position_target()
-        elif mid == 49:
-            o = self.cfg.origin
-            lat, lon, alt = o.to_geodetic((0.0, 0.0, 0.0))
-            mav.gps_global_origin_send(lat, lon, alt, telemetry.usec(t))
-        elif mid == 242:
-            o = self.cfg.origin
-            lat, lon, alt = o.to_geodetic(self.home)
-            hn = frames.enu_to_ned(self.home)
-            mav.home_position_send(lat, lon, alt, float(hn[0]), float(hn[1]), float(hn[2]), [1.0, 0.0, 0.0, 0.0],
-                                   0.0, 0.0, 0.0, telemetry.usec(t))
-
-    def _send_fix(self, mid: int, fix, last_t: float, forced: bool) -> None:
-        mav, t = self.mav, self.t
-        enc = telemetry.gps_raw_int if mid == 24 else telemetry.gps2_raw
-        if fix is not None:
-            mav.send(enc(mav, self.cfg.origin, fix, t))
-        elif forced or (t - last_t > 1.0 and t - self._last_nofix_sent[mid] >= 1.0):
-            self._last_nofix_sent[mid] = t
-            mav.send(enc(mav, self.cfg.origin, None, t))
 
     # -- reporting -------------------------------------------------------------------------
     def summary(self) -> dict:
         wall = self.clock.monotonic() - self.wall_start
         sim_s = self.t - self.sim_start
         ls = self.link.stats
+        st = self.stats
+        speedups = {k: round(st.mode_vehicle_s[k] / st.mode_wall_s[k], 2) for k in st.mode_vehicle_s
+                    if st.mode_wall_s.get(k, 0.0) > 0}
         return {
             "sim_s": round(sim_s, 3),
             "wall_s": round(wall, 3),
             "speedup": round(sim_s / wall, 2) if wall > 0 else None,
+            "mode_speedup": speedups,
             "armed": self.armed,
-            "mode": modes.COPTER_NAMES.get(self.custom_mode, str(self.custom_mode)),
+            "mode": self.mode_name,
+            "battery_consumed_mah": round(self.battery.consumed_mah, 2),
+            "battery_energy_j": round(self.battery.energy_j, 1),
             "datagrams": ls.datagrams,
             "bad_datagrams": ls.bad_datagrams,
             "bad_frames": ls.bad_frames,
             "sent": ls.sent,
-            **{k: v for k, v in self.stats.__dict__.items()},
+            **{k: (round(v, 3) if isinstance(v, float) else
+                   {m: round(x, 3) for m, x in v.items()} if isinstance(v, dict) else v)
+               for k, v in st.__dict__.items()},
         }
 
 
@@ -829,4 +820,4 @@ SitlAutopilot._HANDLERS = {
     "TIMESYNC": SitlAutopilot._h_timesync,
 }
 
-__all__ = ["SitlAutopilot", "SitlConfig", "DEFAULT_RATES_HZ", "STREAM_NAMES"]
+__all__ = ["SitlAutopilot", "SitlConfig", "SitlStats"]

@@ -1,0 +1,192 @@
+"""The SITL's telemetry streams: ONE table (message id from pymavlink, name, default rate in
+vehicle Hz, encoder), in the order the messages go out within a tick (LOCAL_POSITION_NED last,
+so a companion that steps on it has everything of that tick already). docs/mavlink.md lists
+them. An encoder is `enc(ap, forced)`; it sends nothing when it has nothing new (a sensor
+stream between samples) unless `forced` (MAV_CMD_REQUEST_MESSAGE).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from controllers.beams import N_RANGES
+from controllers.rotation import yaw_of_quat
+from firmware_bridge import frames, telemetry
+
+M = mavlink
+
+
+@dataclass(frozen=True)
+class Stream:
+    id: int
+    name: str
+    rate_hz: float  # default, vehicle time; 0 = off until requested
+    encode: Callable  # (ap, forced) -> None
+
+
+def _heartbeat(ap, forced):
+    ap.mav.send(ap.heartbeat_msg())
+
+
+def _sys_status(ap, forced):
+    ap.mav.send(ap.sys_status_msg())
+
+
+def _battery_status(ap, forced):
+    b = ap.battery
+    cells = [int(round(b.voltage_v / b.model.cells * 1000))] * b.model.cells + [65535] * (10 - b.model.cells)
+    ap.mav.battery_status_send(0, M.MAV_BATTERY_FUNCTION_ALL, M.MAV_BATTERY_TYPE_LIPO, 32767, cells,
+                               int(round(b.current_a * 100)), int(round(b.consumed_mah)),
+                               int(round(b.energy_j / 100)), int(round(100 * b.remaining)))
+
+
+def _extended_sys_state(ap, forced):
+    ap.mav.extended_sys_state_send(M.MAV_VTOL_STATE_UNDEFINED, ap.landed_state())
+
+
+def _attitude(ap, forced):
+    att, sim = ap.sensors.att, ap.sim
+    q = att.quat_wxyz if att is not None else sim.d.qpos[3:7]
+    ta = att.t_s if att is not None else ap.t
+    ap.mav.send(telemetry.attitude(ap.mav, ta, q, sim.d.qvel[3:6]))
+
+
+def _attitude_quaternion(ap, forced):
+    sim = ap.sim
+    qn = frames.rot_to_quat(frames.rot_enu_flu_to_ned_frd(frames.quat_to_rot(sim.d.qpos[3:7])))
+    w = frames.flu_to_frd(sim.d.qvel[3:6])
+    ap.mav.attitude_quaternion_send(telemetry.msec(ap.t), *(float(c) for c in qn), float(w[0]), float(w[1]),
+                                    float(w[2]), [0.0, 0.0, 0.0, 0.0])
+
+
+def _local_position(ap, forced):
+    ap.mav.send(telemetry.local_position_ned(ap.mav, ap.t, ap.sim.d.qpos[0:3], ap.sim.d.qvel[0:3]))
+
+
+def _global_position(ap, forced):
+    """GLOBAL_POSITION_INT: the vehicle's own position (ground truth, as LOCAL_POSITION_NED) on
+    the geodetic origin; relative_alt above home (the water surface below the spawn point)."""
+    p, v = ap.sim.d.qpos[0:3], ap.sim.d.qvel[0:3]
+    lat, lon, alt = ap.cfg.origin.to_geodetic(p)
+    vn = frames.enu_to_ned(v)
+    hdg = math.degrees(frames.yaw_enu_to_ned(yaw_of_quat(ap.sim.d.qpos[3:7]))) % 360.0
+    ap.mav.global_position_int_send(telemetry.msec(ap.t), lat, lon, alt, int(round((p[2] - ap.home[2]) * 1e3)),
+                                    *(int(round(float(c) * 100)) for c in vn), int(round(hdg * 100)) % 36000)
+
+
+def _highres_imu(ap, forced):
+    s = ap.sensors
+    if s.imu:
+        g = np.mean([m.gyro_radps for m in s.imu], axis=0)
+        a = np.mean([m.accel_mps2 for m in s.imu], axis=0)
+        ap.mav.send(telemetry.highres_imu(ap.mav, s.imu[-1].t_s, g, a))
+        s.imu = []
+
+
+def _fix(mid: int, ap, forced):
+    s, t = ap.sensors, ap.t
+    gps = mid == M.MAVLINK_MSG_ID_GPS_RAW_INT
+    fix, last_t = (s.pos_fix, s.pos_fix_t) if gps else (s.usbl_fix, s.usbl_fix_t)
+    enc = telemetry.gps_raw_int if gps else telemetry.gps2_raw
+    if fix is not None:
+        ap.mav.send(enc(ap.mav, ap.cfg.origin, fix, t))
+    elif forced or (t - last_t > 1.0 and t - s.nofix_sent.get(mid, -math.inf) >= 1.0):
+        s.nofix_sent[mid] = t
+        ap.mav.send(enc(ap.mav, ap.cfg.origin, None, t))
+    if gps:
+        s.pos_fix = None
+    else:
+        s.usbl_fix = None
+
+
+def _gps_raw(ap, forced):
+    _fix(M.MAVLINK_MSG_ID_GPS_RAW_INT, ap, forced)
+
+
+def _gps2_raw(ap, forced):
+    _fix(M.MAVLINK_MSG_ID_GPS2_RAW, ap, forced)
+
+
+def _baro(ap, forced):
+    if ap.sensors.baro is not None:
+        ap.mav.send(telemetry.scaled_pressure_baro(ap.mav, ap.sensors.baro))
+        ap.sensors.baro = None
+
+
+def _depth(ap, forced):
+    if ap.sensors.depth is not None:
+        ap.mav.send(telemetry.scaled_pressure_depth(ap.mav, ap.sensors.depth))
+        ap.sensors.depth = None
+
+
+def _ranges(ap):
+    s = ap.sensors
+    if s.ranges is None or s.ranges_t != ap.t:
+        s.ranges = ap.sim.obs_ranges()
+        s.ranges_t = ap.t
+    return s.ranges
+
+
+def _obstacle_distance(ap, forced):
+    r, kind = _ranges(ap)
+    layout = ap.range_layouts.get(kind, telemetry.RangeLayout(0.0, 0.0))
+    ap.mav.send(telemetry.obstacle_distance(ap.mav, ap.t, r, kind, layout))
+
+
+def _distance_sensor(ap, forced):
+    r, kind = _ranges(ap)
+    az = ap.beam_az.get(kind, np.zeros(N_RANGES))
+    ap.mav.send(telemetry.distance_sensor(ap.mav, ap.t, r, kind, az))
+
+
+def _position_target(ap, forced):
+    if ap.armed:
+        ap.send_position_target()
+
+
+def _gps_global_origin(ap, forced):
+    lat, lon, alt = ap.cfg.origin.to_geodetic((0.0, 0.0, 0.0))
+    ap.mav.gps_global_origin_send(lat, lon, alt, telemetry.usec(ap.t))
+
+
+def _home_position(ap, forced):
+    lat, lon, alt = ap.cfg.origin.to_geodetic(ap.home)
+    hn = frames.enu_to_ned(ap.home)
+    ap.mav.home_position_send(lat, lon, alt, float(hn[0]), float(hn[1]), float(hn[2]), [1.0, 0.0, 0.0, 0.0],
+                              0.0, 0.0, 0.0, telemetry.usec(ap.t))
+
+
+STREAMS: tuple[Stream, ...] = (
+    Stream(M.MAVLINK_MSG_ID_HEARTBEAT, "HEARTBEAT", 1.0, _heartbeat),
+    Stream(M.MAVLINK_MSG_ID_SYS_STATUS, "SYS_STATUS", 1.0, _sys_status),
+    Stream(M.MAVLINK_MSG_ID_BATTERY_STATUS, "BATTERY_STATUS", 1.0, _battery_status),
+    Stream(M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, "EXTENDED_SYS_STATE", 1.0, _extended_sys_state),
+    # the mean of the IMU samples since the last one
+    Stream(M.MAVLINK_MSG_ID_HIGHRES_IMU, "HIGHRES_IMU", 50.0, _highres_imu),
+    Stream(M.MAVLINK_MSG_ID_ATTITUDE, "ATTITUDE", 50.0, _attitude),
+    Stream(M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, "ATTITUDE_QUATERNION", 0.0, _attitude_quaternion),
+    # air positioning: sent as fixes arrive, NO_FIX at 1 Hz without
+    Stream(M.MAVLINK_MSG_ID_GPS_RAW_INT, "GPS_RAW_INT", 10.0, _gps_raw),
+    Stream(M.MAVLINK_MSG_ID_GPS2_RAW, "GPS2_RAW", 2.0, _gps2_raw),  # USBL, as above
+    Stream(M.MAVLINK_MSG_ID_SCALED_PRESSURE, "SCALED_PRESSURE", 50.0, _baro),  # barometer, in air
+    Stream(M.MAVLINK_MSG_ID_SCALED_PRESSURE2, "SCALED_PRESSURE2", 50.0, _depth),  # depth sensor, in water
+    Stream(M.MAVLINK_MSG_ID_OBSTACLE_DISTANCE, "OBSTACLE_DISTANCE", 5.0, _obstacle_distance),  # the 20 ranges
+    Stream(M.MAVLINK_MSG_ID_DISTANCE_SENSOR, "DISTANCE_SENSOR", 5.0, _distance_sensor),  # the closest
+    # and once at the tick a new setpoint is actuated
+    Stream(M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED, "POSITION_TARGET_LOCAL_NED", 10.0, _position_target),
+    Stream(M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN, "GPS_GLOBAL_ORIGIN", 0.2, _gps_global_origin),
+    Stream(M.MAVLINK_MSG_ID_HOME_POSITION, "HOME_POSITION", 0.2, _home_position),
+    Stream(M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, "GLOBAL_POSITION_INT", 10.0, _global_position),
+    Stream(M.MAVLINK_MSG_ID_LOCAL_POSITION_NED, "LOCAL_POSITION_NED", 50.0, _local_position),
+)
+BY_ID: dict[int, Stream] = {s.id: s for s in STREAMS}
+DEFAULT_RATES_HZ: dict[int, float] = {s.id: s.rate_hz for s in STREAMS}
+STREAM_NAMES: dict[int, str] = {s.id: s.name for s in STREAMS}
+# what a companion waiting at a lockstep boundary needs of that instant (LOCAL_POSITION_NED last)
+LOCKSTEP_SNAPSHOT = (M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_OBSTACLE_DISTANCE,
+                     M.MAVLINK_MSG_ID_DISTANCE_SENSOR, M.MAVLINK_MSG_ID_LOCAL_POSITION_NED)
