@@ -289,4 +289,5 @@ def test_phase2_hostile_valid_frames_while_flying(target):
     for t in targets:
         vals = (t.vx, t.vy, t.vz, t.yaw, t.yaw_rate)
         assert all(math.isfinite(x) for x in vals)
-        assert math.hypot(t.vx, t.vy) <= 1.0 + 1e-5 and abs(t.vz) <= 0.5 + 1e-5 and abs(t.yaw_rate) <= BridgeParams().max_yaw_rate_radps + 1e-5
+        assert math.hypot(t.vx, t.vy) <= 1.0 + 1e-5 and abs(t.vz) <= 0.5 + 1e-5
+        assert abs(t.yaw_rate) <= BridgeParams().max_yaw_rate_radps + 1e-5
