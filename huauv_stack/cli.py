@@ -81,7 +81,7 @@ def build_parser() -> argparse.ArgumentParser:
     for mod in COMMANDS:
         mod.add_parser(sub)
     for p in sub.choices.values():
-        if p.formatter_class is argparse.HelpFormatter:  # a command's own formatter stays
+        if p.formatter_class in (argparse.HelpFormatter, argparse.RawDescriptionHelpFormatter):
             p.formatter_class = HelpFormatter
     return parser
 

@@ -3,6 +3,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -12,6 +13,7 @@ from huauv_stack.learn.evaluation import run_row
 FIELDS = {
     "scenario", "task", "policy", "trials", "successes", "collisions", "timeouts", "t_air_mean",
     "t_air_std", "t_water_mean", "t_water_std", "localization", "seed",
+    "commit", "commit_modified", "policy_sha256", "scenario_sha256",  # what made the row (issue 15)
 }
 
 
@@ -58,3 +60,52 @@ def test_cli_writes_json(tmp_path):
         timeout=120,
     )
     assert bad.returncode == 2 and "Traceback" not in bad.stderr and "nope.pt" in bad.stderr
+
+
+def test_row_carries_commit_and_policy_hash():
+    import hashlib
+
+    from huauv_stack.companion.loader import BUNDLED_DIR
+    from huauv_stack.learn.agents.common import git_commit
+
+    before = git_commit()["git_commit"]
+    row, _ = run_row("bundled:sac-lstm", "env1", "water-air", trials=1, seed=3, localization="ekf", progress=False)
+    want = hashlib.sha256((BUNDLED_DIR / "sac-lstm" / "policy.npz").read_bytes()).hexdigest()
+    assert row["policy_sha256"] == want and len(want) == 64
+    assert row["commit"] in (before, git_commit()["git_commit"]) and len(row["commit"]) == 40  # others commit too
+    assert (row["trials"], row["seed"], row["localization"]) == (1, 3, "ekf")
+    scen = Path(__file__).resolve().parents[1] / "sim" / "scenarios" / "env1.toml"
+    assert row["scenario_sha256"] == hashlib.sha256(scen.read_bytes()).hexdigest()
+    bba, _ = run_row("bba", "env1", "water-air", trials=1, progress=False)
+    assert bba["policy_sha256"] is None  # the BBA is code: the commit names it
+
+
+def test_table_recomputes_a_row_whose_key_differs(tmp_path):
+    """--trials 1 then --trials 2 into one folder: the second run recomputes every row and says
+    why; a third identical run reuses them; a row made at another commit is recomputed unless
+    --any-commit."""
+    def table(*extra):
+        r = subprocess.run([sys.executable, "-m", "huauv_stack.cli", "eval", "--table", "--policies", "bba",
+                            "--results-dir", str(tmp_path), *extra], capture_output=True, text=True, timeout=600)
+        assert r.returncode == 0, r.stderr[-2000:]
+        return r.stdout
+
+    table("--trials", "1")
+    out = table("--trials", "2")
+    assert out.count("recomputing, the cached row's key differs: trials: 1 -> 2") == 4, out
+    rows = [json.loads(f.read_text()) for f in sorted((tmp_path / "truth").glob("*.json"))]
+    assert len(rows) == 4 and all(r["trials"] == 2 for r in rows)
+    assert "/2" in out and "/1 " not in out  # the table shows successes out of the row's trials
+    from huauv_stack.learn.agents.common import git_commit
+
+    before = git_commit()["git_commit"]
+    out = table("--trials", "2")
+    if git_commit()["git_commit"] == before == rows[0]["commit"]:  # (in a shared tree others may commit meanwhile)
+        assert out.count(": cached ") == 4 and "recomputing" not in out
+    f = tmp_path / "truth" / "env1_air-water_bba.json"
+    row = json.loads(f.read_text())
+    f.write_text(json.dumps({**row, "commit": "0" * 40}))
+    out = table("--trials", "2", "--any-commit")
+    assert out.count(": cached ") == 4 and "made by commit 000000000000; --any-commit" in out
+    out = table("--trials", "2")
+    assert "env1 air-water bba: recomputing, the cached row's key differs: commit: 000000000000 ->" in out

@@ -6,23 +6,33 @@ import json
 import time
 from pathlib import Path
 
+from huauv_stack.commands.outputs import output_dir, output_file
+from huauv_stack.errors import UserError
+
 
 def add_parser(sub) -> None:
     p = sub.add_parser("eval", help="evaluate a policy over N trials (the paper's protocol)")
-    p.add_argument("--policy", default="bba", help="bba, bba-glide, bundled:NAME or a path (run dir, .pt or .onnx)")
+    p.add_argument("--policy", default="bba",
+                   help="bba, bba-glide, bundled:NAME, a policy .npz, a run folder (its policy.npz) or an .onnx")
     p.add_argument("--scenario", default="env1", help="scenario name or TOML path")
-    p.add_argument("--task", default="air-water", choices=["air-water", "water-air"])
-    p.add_argument("--trials", type=int, default=100)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--localization", default="truth", choices=["truth", "ekf"])
-    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--task", default="air-water", choices=["air-water", "water-air"],
+                   help="the scenario's task: its start and target")
+    p.add_argument("--trials", type=int, default=100, help="trials per row (the paper's: 100)")
+    p.add_argument("--seed", type=int, default=0, help="row seed: trial i runs reset(seed = 100003 * SEED + i)")
+    p.add_argument("--localization", default="truth", choices=["truth", "ekf"],
+                   help="what the policy's target values come from: ground truth or the companion's EKF")
+    p.add_argument("--workers", type=int, default=1, help="processes running trials in parallel")
     p.add_argument("--json", dest="json_out", metavar="FILE", help="write the row's JSON here")
     p.add_argument("--plot", metavar="PNG", help="trajectory plot (top and side views)")
     p.add_argument("--table", action="store_true", help="run or collect all rows, print Table I")
     p.add_argument("--results-dir", default="out/eval", help="where --table keeps row JSON and plots")
     p.add_argument("--policies", default="td3-lstm,sac-lstm,ddpg-mlp,sac-mlp,bba,bba-glide",
                    help="rows of --table (bundled names, bba and bba-glide)")
-    p.add_argument("--rerun", action="store_true", help="with --table: rerun rows that already have JSON")
+    p.add_argument("--rerun", action="store_true", help="with --table: rerun every row, even one whose cached JSON "
+                   "matches (a row whose key differs is always rerun)")
+    p.add_argument("--any-commit", action="store_true",
+                   help="with --table: reuse a cached row made by another code commit (the policy, scenario, "
+                        "trials, seed and localization must still match); the table says which rows")
     p.add_argument("--ray", nargs="?", const="local", metavar="ADDRESS", help="run trials as Ray tasks")
     p.set_defaults(func=run)
 
@@ -31,44 +41,70 @@ def run(args) -> int:
     from huauv_stack.learn import evaluation as ev
 
     if args.table:
+        if args.json_out or args.plot:
+            raise UserError("--json and --plot are for one row; --table writes into --results-dir")
         return _table(args, ev)
+    if args.rerun or args.any_commit:
+        raise UserError("--rerun and --any-commit go with --table")
+    json_out = output_file(args.json_out, "--json", (".json",))  # checked before the trials run
+    plot = output_file(args.plot, "--plot", (".png",))
     t0 = time.perf_counter()
     row, results = ev.run_row(args.policy, args.scenario, args.task, args.trials, args.seed,
                               args.localization, args.workers, ray_address=args.ray)
     wall = time.perf_counter() - t0
     print(json.dumps(row))
     print(f"# {row['successes']}/{row['trials']} successes, wall {wall:.1f} s with {args.workers} worker(s)")
-    if args.json_out:
-        Path(args.json_out).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json_out).write_text(json.dumps(row, indent=1) + "\n")
-    if args.plot:
-        ev.plot_trajectories(results, args.scenario, args.task, Path(args.plot),
+    if json_out:
+        json_out.write_text(json.dumps(row, indent=1) + "\n")
+    if plot:
+        ev.plot_trajectories(results, args.scenario, args.task, plot,
                              f"{args.policy} in {args.scenario}, {args.task}: {row['successes']}/{row['trials']}")
     return 0
 
 
 def _table(args, ev) -> int:
-    out = Path(args.results_dir) / args.localization
+    """Every row of Table I: a cached row JSON is reused only when its key (ev.KEY_FIELDS: the
+    request, the code's commit, the policy's and the scenario's sha256) matches; otherwise the
+    row is recomputed and the line says why."""
+    if args.trials < 1:
+        raise UserError(f"--trials must be >= 1, got {args.trials}")
+    names = [p.strip() for p in args.policies.split(",") if p.strip()]
+    if not names:
+        raise UserError("--policies: give at least one name")
+    out = output_dir(str(Path(args.results_dir) / args.localization), "--results-dir")
     rows = []
     for scenario in ("env1", "env2"):
         for task in ("air-water", "water-air"):
-            for name in [p.strip() for p in args.policies.split(",") if p.strip()]:
+            for name in names:
                 spec = name if name in ev.BBA_SPECS else f"bundled:{name}"
                 if spec not in ev.BBA_SPECS and not (ev.BUNDLED_DIR / name).exists():
                     print(f"# skipping {spec}: not bundled yet")
                     continue
+                key = ev.row_key(spec, scenario, task, args.trials, args.seed, args.localization)
                 f = out / f"{scenario}_{task}_{name}.json"
                 if f.exists() and not args.rerun:
-                    rows.append(json.loads(f.read_text()))
-                    continue
+                    try:
+                        cached = json.loads(f.read_text())
+                    except ValueError:
+                        cached = {}
+                    diff = ev.key_mismatch(cached, key, args.any_commit)
+                    if not diff:
+                        note = ""
+                        if cached.get("commit") != key["commit"]:
+                            note = f" (made by commit {str(cached.get('commit'))[:12]}; --any-commit)"
+                        print(f"# {scenario} {task} {name}: cached {f}{note}")
+                        rows.append(cached)
+                        continue
+                    print(f"# {scenario} {task} {name}: recomputing, the cached row's key differs: {'; '.join(diff)}")
                 row, results = ev.run_row(spec, scenario, task, args.trials, args.seed, args.localization,
                                           args.workers, ray_address=args.ray)
-                f.parent.mkdir(parents=True, exist_ok=True)
                 f.write_text(json.dumps(row, indent=1) + "\n")
                 ev.plot_trajectories(results, scenario, task, out / f"{scenario}_{task}_{name}.png",
                                      f"{spec} in {scenario}, {task}: {row['successes']}/{row['trials']}")
                 rows.append(row)
     print(ev.format_table(rows))
-    ev.plot_success_bars(rows, out / "success.png")
+    trials = sorted({r["trials"] for r in rows})
+    ev.plot_success_bars(rows, out / "success.png",
+                         f"Table I, localization {args.localization}: {'/'.join(map(str, trials))} trials per row")
     print(f"# rows and plots in {out}")
     return 0

@@ -1,13 +1,17 @@
 """The paper's evaluation protocol: N trials per (scenario, task, policy), success judged on
 ground truth, per-trial randomness from seeded wind and sensor noise.
 
-A row's JSON has exactly the fields of docs/design.md (plus nothing the table needs to guess):
-scenario, task, policy, trials, successes, collisions, timeouts, t_air_mean, t_air_std,
-t_water_mean, t_water_std, localization, seed. Times are sim seconds over successful trials.
+A row's JSON has the fields of docs/design.md: scenario, task, policy, trials, successes,
+collisions, timeouts, t_air_mean, t_air_std, t_water_mean, t_water_std, localization, seed
+(times are sim seconds over successful trials), and what made it (issue 15): commit and
+commit_modified (the code), policy_sha256 (the policy file; null for the BBAs, which are code)
+and scenario_sha256 (the scenario file). `row_key` is what a cached row must match to be reused
+(`huauv eval --table` recomputes a row whose key differs and says which fields differ).
 """
 
 from __future__ import annotations
 
+import hashlib
 import math
 import multiprocessing as mp
 from dataclasses import dataclass, field
@@ -15,7 +19,13 @@ from pathlib import Path
 
 import numpy as np
 
-from huauv_stack.companion.loader import PolicySpecError, load_nav_policy, resolve_policy_path
+from huauv_stack.companion.loader import (  # noqa: F401  (BBA_SPECS, BUNDLED_DIR: for the table)
+    BBA_SPECS,
+    BUNDLED_DIR,
+    PolicySpecError,
+    load_nav_policy,
+)
+from huauv_stack.companion.policy import POLICY_FILE
 from huauv_stack.errors import UserError
 
 TRIAL_SEED_STRIDE = 100_003  # trial i of a row with seed s runs reset(seed = s * stride + i)
@@ -93,10 +103,7 @@ def run_row(
         raise UserError(f"--trials must be >= 1, got {trials}")
     if workers < 1:
         raise UserError(f"--workers must be >= 1, got {workers}")
-    try:
-        resolve_policy_path(policy)  # fail before spawning workers
-    except PolicySpecError as err:
-        raise UserError(f"--policy {err}") from None
+    key = row_key(policy, scenario, task, trials, seed, localization)  # bad policy or scenario: before any trial
     jobs = [(policy, scenario, task, seed * TRIAL_SEED_STRIDE + i, localization) for i in range(trials)]
     from tqdm import tqdm
 
@@ -119,7 +126,75 @@ def run_row(
                 bar.update()
                 bar.set_postfix(success=sum(r.success for r in results))
     bar.close()
-    return summarize(results, policy, scenario, task, localization, seed), results
+    return {**summarize(results, policy, scenario, task, localization, seed), **key}, results
+
+
+# --- what made a row -----------------------------------------------------------------------
+
+KEY_FIELDS = ("scenario", "task", "policy", "trials", "seed", "localization", "commit", "policy_sha256",
+              "scenario_sha256")
+
+
+def sha256_file(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def code_commit() -> dict:
+    """{"commit": SHA or None, "commit_modified": bool or None} of this checkout, asked of git at
+    each call (a long-lived process may outlive a commit)."""
+    from huauv_stack.learn.agents.common import git_commit
+
+    g = git_commit()
+    return {"commit": g["git_commit"], "commit_modified": g["git_dirty"]}
+
+
+def policy_file(spec: str) -> Path | None:
+    """The file whose bytes are the policy (None for the BBAs); PolicySpecError (a UserError,
+    one line) when the spec names no loadable policy. Loads it once, so a bad file fails here."""
+    try:
+        nav = load_nav_policy(spec)
+    except PolicySpecError as err:
+        raise UserError(f"--policy {err}") from None
+    if nav.path is None:
+        return None
+    return nav.path / POLICY_FILE if nav.path.is_dir() else nav.path
+
+
+def row_key(policy: str, scenario: str, task: str, trials: int, seed: int, localization: str) -> dict:
+    """What a row is the result of: the request, the code's commit and the policy's and the
+    scenario's bytes. Checks the policy and the scenario (one-line UserError) on the way."""
+    from sim.scenario import load_scenario
+
+    sc = load_scenario(scenario)
+    sc.task(task)
+    src = Path(sc.source)
+    pf = policy_file(policy)
+    return {"scenario": scenario, "task": task, "policy": policy, "trials": int(trials), "seed": int(seed),
+            "localization": localization, **code_commit(),
+            "policy_sha256": sha256_file(pf) if pf is not None else None,
+            "scenario_sha256": sha256_file(src) if src.is_file() else None}
+
+
+def key_mismatch(row: dict, key: dict, any_commit: bool = False) -> list[str]:
+    """The key fields where a cached row differs from `key` ('field: cached -> wanted'), []
+    when it can be reused. any_commit: a row from another commit is reused (the rest must match)."""
+    out = []
+    for k in KEY_FIELDS:
+        if k == "commit" and any_commit:
+            continue
+        have, want = row.get(k, "<missing>"), key.get(k)
+        if have != want:
+            out.append(f"{k}: {_short(have)} -> {_short(want)}")
+    return out
+
+
+def _short(v):
+    """A hash shown by its first 12 hex digits."""
+    return v[:12] if isinstance(v, str) and len(v) >= 40 and all(c in "0123456789abcdef" for c in v) else v
 
 
 def _ray_map(jobs: list[tuple], address: str):
@@ -198,21 +273,24 @@ def fmt_time(mean, std) -> str:
 
 
 def format_table(rows: list[dict]) -> str:
-    head = f"{'Env':<5} {'Test':<22} {'t_air (s)':>16} {'t_water (s)':>16} {'Success':>8}   paper"
+    """Table I: our successes out of the row's trials beside the paper's (out of 100)."""
+    head = f"{'Env':<5} {'Test':<22} {'t_air (s)':>16} {'t_water (s)':>16} {'Success':>9}   paper (/100)"
     lines = [head, "-" * len(head)]
     for r in rows:
         label = r["policy"].split(":")[-1]
         short = {"air-water": "A-W", "water-air": "W-A"}[r["task"]]
         paper = PAPER_TABLE_I.get((r["scenario"], r["task"], label))
         ptxt = f"{paper[2]}" if paper else ""
+        succ = f"{r['successes']}/{r['trials']}"
         lines.append(
             f"{r['scenario'][-1]:<5} {short + ' ' + label:<22} {fmt_time(r['t_air_mean'], r['t_air_std']):>16} "
-            f"{fmt_time(r['t_water_mean'], r['t_water_std']):>16} {r['successes']:>8}   {ptxt}"
+            f"{fmt_time(r['t_water_mean'], r['t_water_std']):>16} {succ:>9}   {ptxt}"
         )
     return "\n".join(lines)
 
 
-def plot_trajectories(results: list[TrialResult], scenario_name: str, task: str, path: Path, title: str) -> None:
+def _scene_axes(scenario_name: str, task: str):
+    """A figure with top and side views of the scenario (obstacles, water, start, target)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -240,10 +318,6 @@ def plot_trajectories(results: list[TrialResult], scenario_name: str, task: str,
         elif isinstance(ob, Pipe):
             top.plot([ob.start[0], ob.end[0]], [ob.start[1], ob.end[1]], color="0.6", lw=max(1.0, ob.radius * 40))
             side.plot([ob.start[0], ob.end[0]], [ob.start[2], ob.end[2]], color="0.7", lw=max(1.0, ob.radius * 40))
-    for r in results:
-        col = "tab:green" if r.success else ("tab:red" if r.collision else "tab:orange")
-        top.plot(r.trajectory_m[:, 0], r.trajectory_m[:, 1], color=col, lw=0.8, alpha=0.6)
-        side.plot(r.trajectory_m[:, 0], r.trajectory_m[:, 2], color=col, lw=0.8, alpha=0.6)
     hx, hy = scn.tank.half_xy
     for ax, (i, j) in ((top, (0, 1)), (side, (0, 2))):
         ax.plot(t.start[i], t.start[j], "k^", ms=9, label="start")
@@ -259,6 +333,15 @@ def plot_trajectories(results: list[TrialResult], scenario_name: str, task: str,
     side.set_ylim(scn.tank.floor_z, scn.tank.top_z)
     side.set_ylabel("z (m)")
     side.set_title("side view (x-z)")
+    return plt, fig, top, side
+
+
+def plot_trajectories(results: list[TrialResult], scenario_name: str, task: str, path: Path, title: str) -> None:
+    plt, fig, top, side = _scene_axes(scenario_name, task)
+    for r in results:
+        col = "tab:green" if r.success else ("tab:red" if r.collision else "tab:orange")
+        top.plot(r.trajectory_m[:, 0], r.trajectory_m[:, 1], color=col, lw=0.8, alpha=0.6)
+        side.plot(r.trajectory_m[:, 0], r.trajectory_m[:, 2], color=col, lw=0.8, alpha=0.6)
     side.legend(loc="upper right", fontsize=8)
     fig.suptitle(title + "   (green: success, red: collision, orange: timeout)")
     fig.tight_layout()
@@ -267,18 +350,92 @@ def plot_trajectories(results: list[TrialResult], scenario_name: str, task: str,
     plt.close(fig)
 
 
-def plot_success_bars(rows: list[dict], path: Path) -> None:
+def who_flew(supervisor: dict, rows: int, learned: bool) -> dict:
+    """Who flew each step of a mission, from the navigator's summary JSON ("supervisor": its
+    switches, each with the step it took effect) and the trace's row count (row k = step k; the
+    last row is the final state, no action). Returns the mode per row ("modes"), the steps per
+    mode, the hand-overs and the reasons the BBA took over, counted by check
+    (docs/supervisor.md)."""
+    if not supervisor.get("enabled"):
+        mode0 = "policy" if learned else "bba"
+        modes = [mode0] * rows
+        switches = []
+    else:
+        switches = sorted(supervisor.get("switches", []), key=lambda sw: sw["step"])
+        modes = ["policy" if learned else "bba"] * rows
+        for sw in switches:
+            for k in range(max(int(sw["step"]), 0), rows):
+                modes[k] = sw["to"]
+    flown = modes[:-1] if rows else []
+    steps = {m: flown.count(m) for m in ("policy", "bba", "hold", "surface")}
+    if supervisor.get("enabled") and supervisor.get("steps_in_mode"):
+        steps = {m: int(supervisor["steps_in_mode"].get(m, 0)) for m in ("policy", "bba", "hold", "surface")}
+    reasons: dict[str, int] = {}
+    for sw in switches:
+        if sw["to"] == "bba" and sw["from"] == "policy":
+            for why in sw["reasons"]:
+                kind = why.split(":", 1)[0]
+                reasons[kind] = reasons.get(kind, 0) + 1
+    return {"steps": steps, "handovers": switches, "to_bba_reasons": reasons,
+            "fault_steps": dict(supervisor.get("fault_steps", {})),
+            "policy_latched": bool(supervisor.get("policy_latched", False)), "modes": modes}
+
+
+MODE_COLOURS = {"policy": "tab:green", "bba": "tab:orange", "hold": "tab:red", "surface": "tab:purple"}
+
+
+def plot_mission(trajectory_m: np.ndarray, modes: list[str], scenario_name: str, task: str, path: Path,
+                 title: str) -> None:
+    """One flight, each step's segment coloured by who flew it (the supervisor's mode: the learned
+    policy, the BBA fallback, the lost-link hold or surface); a hand-over (a change of mode) is
+    marked with an x. trajectory_m: (N, 3) world positions, one per step; modes: N names."""
+    if len(modes) != len(trajectory_m):
+        raise ValueError(f"plot_mission: {len(modes)} modes for {len(trajectory_m)} positions")
+    plt, fig, top, side = _scene_axes(scenario_name, task)
+    xyz = np.asarray(trajectory_m, float)
+    counts: dict[str, int] = {}
+    for m in modes[:-1]:  # segment k (row k to k + 1) is step k, flown in its mode
+        counts[m] = counts.get(m, 0) + 1
+    for ax, (i, j) in ((top, (0, 1)), (side, (0, 2))):
+        for k in range(len(xyz) - 1):
+            ax.plot(xyz[k:k + 2, i], xyz[k:k + 2, j], color=MODE_COLOURS.get(modes[k], "k"), lw=2.0)
+        hand = [k for k in range(1, len(modes)) if modes[k] != modes[k - 1]]
+        if hand:
+            ax.plot(xyz[hand, i], xyz[hand, j], "kx", ms=8, mew=2, label=f"hand-over ({len(hand)})")
+    for m, c in MODE_COLOURS.items():
+        if m in counts:
+            side.plot([], [], color=c, lw=3, label=f"{m}: {counts[m]} steps")
+    side.legend(loc="upper right", fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_success_bars(rows: list[dict], path: Path, title: str = "") -> None:
+    """Our success rate per row beside the paper's (Table I, where it reports the row)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     labels = [f"{r['scenario']} {r['task']}\n{r['policy'].split(':')[-1]}" for r in rows]
-    fig, ax = plt.subplots(figsize=(max(6, 0.9 * len(rows)), 4))
-    ax.bar(range(len(rows)), [100.0 * r["successes"] / r["trials"] for r in rows], color="tab:green")
-    ax.set_xticks(range(len(rows)), labels, rotation=60, ha="right", fontsize=7)
+    ours = [100.0 * r["successes"] / r["trials"] for r in rows]
+    paper = [PAPER_TABLE_I.get((r["scenario"], r["task"], r["policy"].split(":")[-1])) for r in rows]
+    x = np.arange(len(rows))
+    fig, ax = plt.subplots(figsize=(max(6, 0.9 * len(rows)), 4.5))
+    ax.bar(x - 0.2, ours, width=0.4, color="tab:green", label="ours")
+    px = [i for i, v in enumerate(paper) if v is not None]
+    ax.bar(x[px] + 0.2, [paper[i][2] for i in px], width=0.4, color="0.6", label="paper (Table I)")
+    for i, r in enumerate(rows):
+        ax.text(i - 0.2, ours[i] + 1, f"{r['successes']}/{r['trials']}", ha="center", fontsize=6, rotation=90)
+    ax.set_xticks(x, labels, rotation=60, ha="right", fontsize=7)
     ax.set_ylabel("success (%)")
-    ax.set_ylim(0, 100)
+    ax.set_ylim(0, 115)
+    ax.legend(fontsize=8, loc="upper right")
+    if title:
+        ax.set_title(title)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
