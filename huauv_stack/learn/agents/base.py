@@ -18,6 +18,35 @@ import torch
 from huauv_stack.learn.agents.common import obs_normalizer, rng_state, set_rng_state
 
 MODES = ("recurrent", "single")
+PRECISIONS = ("auto", "bf16", "float32")
+
+
+def cpu_has_bf16_matmul() -> bool:
+    """AMX tiles or AVX-512 bf16: the CPU multiplies bfloat16 natively (else autocast emulates it, slowly)."""
+    amx = getattr(torch.cpu, "_is_amx_tile_supported", None)
+    avx = getattr(torch.cpu, "_is_avx512_bf16_supported", None)
+    return bool((amx is not None and amx()) or (avx is not None and avx()))
+
+
+def resolve_precision(precision: str, arch: str, mode: str) -> str:
+    """The training precision that `precision` stands for (docs/performance.md, training).
+
+    "auto" is bf16 where it was measured to pay on this kind of CPU and float32 elsewhere: bf16
+    for the MLP agents' 512-512 layers and the recurrent LSTM (mkldnn's LSTM over the window),
+    float32 for the single-step LSTM (its matrices are too small to win back the casts)."""
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}")
+    if precision != "auto":
+        return precision
+    if not cpu_has_bf16_matmul():
+        return "float32"
+    return "float32" if arch == "lstm" and mode == "single" else "bf16"
+
+
+def adam(params, lr: float) -> torch.optim.Optimizer:
+    """Adam with the fused CPU kernel (one pass over all parameters: measured 6.3 -> 5.8 ms on a
+    single-mode TD3-LSTM step)."""
+    return torch.optim.Adam(params, lr=lr, fused=True)
 
 
 def last(x: torch.Tensor) -> np.ndarray:
@@ -54,6 +83,8 @@ class OffPolicyAgent:
         self.demo = None  # labelled buffer (act = the demonstrator's action), see agents.imitation
         self.bc_weight, self.q_weight = 0.0, 1.0
         self.bc_scramble: tuple[int, ...] = ()  # observation features replaced by noise in the BC input
+        self.precision = resolve_precision(getattr(cfg, "precision", "float32"), self.arch,
+                                           getattr(cfg, "mode", "mlp"))
         self.build()
 
     # -- to be written by each algorithm ---------------------------------------------------
@@ -98,6 +129,21 @@ class OffPolicyAgent:
         return np.clip(np.asarray(a, np.float32).reshape(self.act_dim), -1.0, 1.0)
 
     # -- learning --------------------------------------------------------------------------
+    def autocast(self):
+        """The region of a gradient step: bfloat16 autocast on float32 master weights when the
+        precision is bf16 (the output layers stay float32: networks.full_precision), a no-op else."""
+        return torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.precision == "bf16")
+
+    @staticmethod
+    def descend(opt: torch.optim.Optimizer, loss: torch.Tensor) -> None:
+        """One optimiser step on loss. Autocast caches the bfloat16 copy of each weight for its
+        region; the step changes the weights, so the cache is dropped after it."""
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        if torch.is_autocast_enabled("cpu"):
+            torch.clear_autocast_cache()
+
     def sample(self, buffer) -> dict[str, Any]:
         """A replay batch as tensors, observations normalised.
 
@@ -154,7 +200,9 @@ class OffPolicyAgent:
             return {}
         logs: dict[str, float] = {}
         for j in range(n):
-            logs = self.train_step(self.sample(buffer), (global_step // every) * n + j, global_step)
+            batch = self.sample(buffer)
+            with self.autocast():
+                logs = self.train_step(batch, (global_step // every) * n + j, global_step)
             self.n_updates += 1
         return logs
 
@@ -192,10 +240,9 @@ class OffPolicyAgent:
 
     def bc_step(self) -> float:
         """One actor-only behaviour-cloning step (the pretraining before the RL phase)."""
-        loss = self.bc_loss()
-        self.actor_opt.zero_grad(set_to_none=True)
-        loss.backward()
-        self.actor_opt.step()
+        with self.autocast():
+            loss = self.bc_loss()
+            self.descend(self.actor_opt, loss)
         return float(loss.item())
 
     # -- state -----------------------------------------------------------------------------
@@ -216,7 +263,10 @@ class OffPolicyAgent:
         for k, v in self.nets.items():
             v.load_state_dict(state["nets"][k])
         for k, v in self.optims.items():
+            fused = [(g.get("fused"), g.get("foreach")) for g in v.param_groups]
             v.load_state_dict(state["optims"][k])
+            for g, (f, fe) in zip(v.param_groups, fused, strict=True):  # a checkpoint's flags are not the learner's
+                g["fused"], g["foreach"] = f, fe
         set_rng_state(self.rng, state["rng"])
         self.gen.set_state(state["gen"])
         self.n_updates = int(state["n_updates"])
@@ -256,7 +306,7 @@ class EntropyTuning:
         import math
 
         self.log_alpha = torch.tensor([math.log(cfg.alpha)], requires_grad=True)
-        self.alpha_opt = torch.optim.Adam([self.log_alpha], lr=cfg.lr)
+        self.alpha_opt = adam([self.log_alpha], cfg.lr)
         self.target_entropy = cfg.target_entropy_per_dim * act_dim
 
     @property
@@ -269,11 +319,9 @@ class EntropyTuning:
 
     def update_alpha(self, logp: torch.Tensor, weight: torch.Tensor | None = None) -> None:
         """One step on the alpha loss; `weight` (summing to 1) weights the samples, else the mean."""
-        x = self.log_alpha * (logp.detach() + self.target_entropy)
+        x = self.log_alpha * (logp.detach().float() + self.target_entropy)
         alpha_loss = -(weight * x).sum() if weight is not None else -x.mean()
-        self.alpha_opt.zero_grad(set_to_none=True)
-        alpha_loss.backward()
-        self.alpha_opt.step()
+        self.descend(self.alpha_opt, alpha_loss)
 
     def extra_state(self) -> dict:
         return {"log_alpha": self.log_alpha.detach().clone()}

@@ -12,7 +12,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from huauv_stack.learn.agents.base import OffPolicyAgent, last
+from huauv_stack.learn.agents.base import OffPolicyAgent, adam, last, resolve_precision
 from huauv_stack.learn.agents.common import OUNoise, hard_update, require_at_least, soft_update
 from huauv_stack.learn.agents.networks import Actor, Critic
 
@@ -29,11 +29,13 @@ class Config:
     start_steps: int = 5_000  # global steps of uniform random actions; learning starts after them
     train_every: int = 1  # env steps between gradient phases (paper: 1; >1 trades learning for speed)
     gradient_steps: int = 1  # gradient steps per phase (paper: 1)
+    precision: str = "auto"  # gradient steps in "bf16" (autocast, float32 weights) or "float32"; "auto": see base.py
     ou_theta: float = 0.15  # OU exploration noise: mean reversion per step
     ou_sigma: float = 0.2  # OU exploration noise: scale per step
     ou_dt: float = 1.0  # OU exploration noise: time step (in steps)
 
     def check(self) -> None:
+        resolve_precision(self.precision, "", "")
         require_at_least(self, 1, "batch_size", "buffer_size", "train_every", "gradient_steps")
         require_at_least(self, 0, "start_steps")
         if not self.actor_hidden or not self.critic_hidden or min(self.actor_hidden + self.critic_hidden) < 1:
@@ -52,8 +54,8 @@ class Agent(OffPolicyAgent):
             hard_update(tgt, src)
             tgt.requires_grad_(False)
         self.nets = {"actor": self.actor, "q1": self.q1, "actor_t": self.actor_t, "q1_t": self.q1_t}
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=c.lr)
-        self.q_opt = torch.optim.Adam(self.q1.parameters(), lr=c.lr)
+        self.actor_opt = adam(self.actor.parameters(), c.lr)
+        self.q_opt = adam(self.q1.parameters(), c.lr)
         self.optims = {"actor": self.actor_opt, "q": self.q_opt}
         self.noise = OUNoise(a, c.ou_theta, c.ou_sigma, c.ou_dt)
 
@@ -71,15 +73,11 @@ class Agent(OffPolicyAgent):
             y = b["rew"] + c.gamma * (1.0 - b["done"]) * self.q1_t(b["next_obs"], self.actor_t(b["next_obs"]))
         q1 = self.q1(obs, act)
         q_loss = F.mse_loss(q1, y)
-        self.q_opt.zero_grad(set_to_none=True)
-        q_loss.backward()
-        self.q_opt.step()
+        self.descend(self.q_opt, q_loss)
         self.q1.requires_grad_(False)
         q = self.q1(obs, self.actor(obs))
         actor_loss = self.actor_objective(-q.mean(), q)
-        self.actor_opt.zero_grad(set_to_none=True)
-        actor_loss.backward()
-        self.actor_opt.step()
+        self.descend(self.actor_opt, actor_loss)
         self.q1.requires_grad_(True)
         soft_update(self.actor_t, self.actor, c.tau)
         soft_update(self.q1_t, self.q1, c.tau)

@@ -21,6 +21,17 @@ LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
 _HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
 
 
+def full_precision(layer: nn.Linear, h: torch.Tensor) -> torch.Tensor:
+    """An output layer (Q value, action mean, log-std) in float32. Inside a bfloat16 autocast
+    region (agents.base.OffPolicyAgent.autocast, training only) the LSTM and the hidden layers
+    run in bfloat16 on float32 master weights; the outputs that enter the losses do not: a Q of
+    100 in bfloat16 (8 significant bits) would be off by up to 0.4."""
+    if torch.is_autocast_enabled("cpu"):
+        with torch.autocast("cpu", enabled=False):
+            return layer(h.float())
+    return layer(h)
+
+
 def mlp(sizes: list[int]) -> nn.Sequential:
     """Linear layers with ReLU between them and after the last one."""
     layers: list[nn.Module] = []
@@ -60,10 +71,10 @@ class Actor(_Encoder):
 
     def forward(self, obs: torch.Tensor):
         h = self.body(self.features(obs))
-        mean = self.mean(h)
+        mean = full_precision(self.mean, h)
         if self.log_std is None:
             return torch.tanh(mean)
-        log_std = torch.tanh(self.log_std(h))
+        log_std = torch.tanh(full_precision(self.log_std, h))
         log_std = LOG_STD_MIN + 0.5 * (LOG_STD_MAX - LOG_STD_MIN) * (log_std + 1.0)
         return mean, log_std
 
@@ -88,4 +99,4 @@ class Critic(_Encoder):
 
     def forward(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
         """Q per position: act has the leading shape of obs ((B,) or (B, T))."""
-        return self.q(self.body(torch.cat([self.features(obs), act], dim=-1)))
+        return full_precision(self.q, self.body(torch.cat([self.features(obs), act], dim=-1)))

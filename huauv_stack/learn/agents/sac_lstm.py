@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import torch
 
-from huauv_stack.learn.agents.base import MODES, EntropyTuning, OffPolicyAgent
+from huauv_stack.learn.agents.base import MODES, EntropyTuning, OffPolicyAgent, adam, resolve_precision
 from huauv_stack.learn.agents.common import hard_update, policy_freq, require_at_least, soft_update
 from huauv_stack.learn.agents.networks import Actor, Critic
 
@@ -36,12 +36,14 @@ class Config:
     start_steps: int = 5_000  # global steps of uniform random actions; learning starts after them (paper)
     train_every: int = 1  # env steps between gradient phases (paper: 1; >1 trades learning for speed)
     gradient_steps: int = 1  # gradient steps per phase (paper: 1)
+    precision: str = "auto"  # gradient steps in "bf16" (autocast, float32 weights) or "float32"; "auto": see base.py
     policy_period: int = 0  # actor/alpha/target update period; 0: the paper's policy_freq(t) schedule
     autotune: bool = True  # learn the entropy weight alpha
     alpha: float = 0.2  # entropy weight: initial value with autotune, fixed without
     target_entropy_per_dim: float = -1.0  # target entropy = this x dim(A) (SAC: -dim(A))
 
     def check(self) -> None:
+        resolve_precision(self.precision, "", "")
         if self.mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {self.mode!r}")
         require_at_least(self, 1, "window", "batch_size", "buffer_size", "train_every", "gradient_steps", "lstm_hidden")
@@ -65,8 +67,8 @@ class Agent(EntropyTuning, OffPolicyAgent):
             hard_update(tgt, src)
             tgt.requires_grad_(False)
         self.nets = {"actor": self.actor, "q1": self.q1, "q2": self.q2, "q1_t": self.q1_t, "q2_t": self.q2_t}
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=c.lr)
-        self.q_opt = torch.optim.Adam([*self.q1.parameters(), *self.q2.parameters()], lr=c.lr)
+        self.actor_opt = adam(self.actor.parameters(), c.lr)
+        self.q_opt = adam([*self.q1.parameters(), *self.q2.parameters()], c.lr)
         self.init_entropy(c, a)
         self.optims = {"actor": self.actor_opt, "q": self.q_opt, "alpha": self.alpha_opt}
 
@@ -84,9 +86,7 @@ class Agent(EntropyTuning, OffPolicyAgent):
             y = b["rew"] + c.gamma * (1.0 - b["done"]) * v_next[:, off:]
         q1, q2 = self.q1(obs, act), self.q2(obs, act)
         q_loss = (w * ((q1 - y) ** 2 + (q2 - y) ** 2)).sum()
-        self.q_opt.zero_grad(set_to_none=True)
-        q_loss.backward()
-        self.q_opt.step()
+        self.descend(self.q_opt, q_loss)
         logs = {"q_loss": q_loss.item(), "q1": (w * q1).sum().item(), "alpha": alpha.item()}
         # delayed actor, entropy weight and target updates, every policy_freq(t) steps
         if clock % self.period(global_step) == 0:
@@ -95,9 +95,7 @@ class Agent(EntropyTuning, OffPolicyAgent):
             a, logp, _ = self.actor.sample(obs, self.gen)
             q = torch.min(self.q1(obs, a), self.q2(obs, a))
             actor_loss = self.actor_objective((w * (alpha * logp - q)).sum(), q)
-            self.actor_opt.zero_grad(set_to_none=True)
-            actor_loss.backward()
-            self.actor_opt.step()
+            self.descend(self.actor_opt, actor_loss)
             self.q1.requires_grad_(True)
             self.q2.requires_grad_(True)
             if c.autotune:

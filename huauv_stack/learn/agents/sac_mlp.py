@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import torch
 import torch.nn.functional as F
 
-from huauv_stack.learn.agents.base import EntropyTuning, OffPolicyAgent
+from huauv_stack.learn.agents.base import EntropyTuning, OffPolicyAgent, adam, resolve_precision
 from huauv_stack.learn.agents.common import hard_update, require_at_least, soft_update
 from huauv_stack.learn.agents.networks import Actor, Critic
 
@@ -29,11 +29,13 @@ class Config:
     start_steps: int = 5_000  # global steps of uniform random actions; learning starts after them
     train_every: int = 1  # env steps between gradient phases (paper: 1; >1 trades learning for speed)
     gradient_steps: int = 1  # gradient steps per phase (paper: 1)
+    precision: str = "auto"  # gradient steps in "bf16" (autocast, float32 weights) or "float32"; "auto": see base.py
     autotune: bool = True  # learn the entropy weight alpha
     alpha: float = 0.2  # entropy weight: initial value with autotune, fixed without
     target_entropy_per_dim: float = -1.0  # target entropy = this x dim(A) (SAC: -dim(A))
 
     def check(self) -> None:
+        resolve_precision(self.precision, "", "")
         require_at_least(self, 1, "batch_size", "buffer_size", "train_every", "gradient_steps")
         require_at_least(self, 0, "start_steps")
         if not self.actor_hidden or not self.critic_hidden or min(self.actor_hidden + self.critic_hidden) < 1:
@@ -59,8 +61,8 @@ class Agent(EntropyTuning, OffPolicyAgent):
         self.nets = {"actor": self.actor}
         for i, (q, qt) in enumerate(zip(self.qs, self.qs_t, strict=True), start=1):
             self.nets[f"q{i}"], self.nets[f"q{i}_t"] = q, qt
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=c.lr)
-        self.q_opt = torch.optim.Adam([p for q in self.qs for p in q.parameters()], lr=c.lr)
+        self.actor_opt = adam(self.actor.parameters(), c.lr)
+        self.q_opt = adam([p for q in self.qs for p in q.parameters()], c.lr)
         self.init_entropy(c, a)
         self.optims = {"actor": self.actor_opt, "q": self.q_opt, "alpha": self.alpha_opt}
 
@@ -74,17 +76,13 @@ class Agent(EntropyTuning, OffPolicyAgent):
             y = b["rew"] + c.gamma * (1.0 - b["done"]) * (q_next - alpha * logp2)
         qs = [q(obs, act) for q in self.qs]
         q_loss = sum(F.mse_loss(q, y) for q in qs)
-        self.q_opt.zero_grad(set_to_none=True)
-        q_loss.backward()
-        self.q_opt.step()
+        self.descend(self.q_opt, q_loss)
         for q in self.qs:
             q.requires_grad_(False)
         a, logp, _ = self.actor.sample(obs, self.gen)
         q_pi = torch.stack([q(obs, a) for q in self.qs]).min(0).values
         actor_loss = self.actor_objective((alpha * logp - q_pi).mean(), q_pi)
-        self.actor_opt.zero_grad(set_to_none=True)
-        actor_loss.backward()
-        self.actor_opt.step()
+        self.descend(self.actor_opt, actor_loss)
         for q in self.qs:
             q.requires_grad_(True)
         if c.autotune:

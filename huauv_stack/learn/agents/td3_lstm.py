@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from huauv_stack.learn.agents.base import MODES, OffPolicyAgent, last
+from huauv_stack.learn.agents.base import MODES, OffPolicyAgent, adam, last, resolve_precision
 from huauv_stack.learn.agents.common import OUNoise, hard_update, policy_freq, require_at_least, soft_update
 from huauv_stack.learn.agents.networks import Actor, Critic
 
@@ -35,6 +35,7 @@ class Config:
     start_steps: int = 5_000  # global steps of uniform random actions; learning starts after them (paper)
     train_every: int = 1  # env steps between gradient phases (paper: 1; >1 trades learning for speed)
     gradient_steps: int = 1  # gradient steps per phase (paper: 1)
+    precision: str = "auto"  # gradient steps in "bf16" (autocast, float32 weights) or "float32"; "auto": see base.py
     policy_period: int = 0  # actor update period; 0: the paper's policy_freq(t) schedule
     policy_noise: float = 0.2  # std of the target policy smoothing noise
     noise_clip: float = 0.5  # clip of the target policy smoothing noise
@@ -43,6 +44,7 @@ class Config:
     ou_dt: float = 1.0  # OU exploration noise: time step (in steps)
 
     def check(self) -> None:
+        resolve_precision(self.precision, "", "")
         if self.mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {self.mode!r}")
         require_at_least(self, 1, "window", "batch_size", "buffer_size", "train_every", "gradient_steps", "lstm_hidden")
@@ -66,8 +68,8 @@ class Agent(OffPolicyAgent):
             tgt.requires_grad_(False)
         self.nets = {"actor": self.actor, "q1": self.q1, "q2": self.q2,
                      "actor_t": self.actor_t, "q1_t": self.q1_t, "q2_t": self.q2_t}
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=c.lr)
-        self.q_opt = torch.optim.Adam([*self.q1.parameters(), *self.q2.parameters()], lr=c.lr)
+        self.actor_opt = adam(self.actor.parameters(), c.lr)
+        self.q_opt = adam([*self.q1.parameters(), *self.q2.parameters()], c.lr)
         self.optims = {"actor": self.actor_opt, "q": self.q_opt}
         self.noise = OUNoise(a, c.ou_theta, c.ou_sigma, c.ou_dt)
 
@@ -93,18 +95,14 @@ class Agent(OffPolicyAgent):
             y = b["rew"] + c.gamma * (1.0 - b["done"]) * q_next
         q1, q2 = self.q1(obs, act), self.q2(obs, act)
         q_loss = (w * ((q1 - y) ** 2 + (q2 - y) ** 2)).sum()
-        self.q_opt.zero_grad(set_to_none=True)
-        q_loss.backward()
-        self.q_opt.step()
+        self.descend(self.q_opt, q_loss)
         logs = {"q_loss": q_loss.item(), "q1": (w * q1).sum().item()}
         # delayed actor update and soft target updates, every policy_freq(t) steps
         if clock % self.period(global_step) == 0:
             self.q1.requires_grad_(False)  # the actor's gradient flows through Q1, not into it
             q = self.q1(obs, self.actor(obs))
             actor_loss = self.actor_objective(-(w * q).sum(), q)
-            self.actor_opt.zero_grad(set_to_none=True)
-            actor_loss.backward()
-            self.actor_opt.step()
+            self.descend(self.actor_opt, actor_loss)
             self.q1.requires_grad_(True)
             soft_update(self.actor_t, self.actor, c.tau)
             soft_update(self.q1_t, self.q1, c.tau)
