@@ -168,6 +168,7 @@ class SitlAutopilot:
         self.home = np.array([start[0], start[1], self.water_z])  # the surface below the spawn point
         self._mode_anchor = start.copy()  # RTL: return altitude in [2]; LAND: the xy it holds
         self._land_from_air = True
+        self.on_water = False  # LAND finished on the surface, still armed (a vehicle that would sink)
         sim.reset(tuple(float(x) for x in start_position_m), yaw_rad=float(start_yaw_rad))
         sim.freeze(True)
         sim.set_controller(None)
@@ -258,7 +259,7 @@ class SitlAutopilot:
         if not self.armed:
             return M.MAV_LANDED_STATE_ON_GROUND
         if self.behaviour == modes.LAND:
-            return M.MAV_LANDED_STATE_LANDING
+            return M.MAV_LANDED_STATE_ON_GROUND if self.on_water else M.MAV_LANDED_STATE_LANDING
         if self.takeoff_z is not None and self.behaviour == modes.GUIDED:
             return M.MAV_LANDED_STATE_TAKEOFF
         return M.MAV_LANDED_STATE_IN_AIR
@@ -421,6 +422,9 @@ class SitlAutopilot:
             v, _ = guided.return_velocity(pos, self.home[:2], self._mode_anchor[2], b.position_p_gain_ps,
                                           b.max_speed_xy_mps, b.max_speed_z_mps)
             sp = VelocitySetpoint(v)
+        elif self.behaviour == modes.LAND and self.on_water:  # hold the hull at the waterline
+            sp = VelocitySetpoint(guided.position_velocity((*self._mode_anchor[:2], self.water_z), pos,
+                                                           b.position_p_gain_ps, b.max_speed_xy_mps, b.land_speed_mps))
         elif self.behaviour == modes.LAND:
             sp = VelocitySetpoint(guided.land_velocity(pos, self._mode_anchor[:2], self.water_z, b.land_speed_mps,
                                                        b.position_p_gain_ps, b.max_speed_xy_mps))
@@ -432,13 +436,19 @@ class SitlAutopilot:
 
     def _check_landed(self) -> None:
         """LAND ends on the water: touching it from the air (half the hull in), or reaching the
-        surface from under water (the hull breaking it); then the rotors stop and it floats."""
-        if not (self.armed and self.behaviour == modes.LAND):
+        surface from under water (the hull breaking it). A positively buoyant vehicle then stops
+        its rotors and floats; one trimmed heavy (it would sink unpowered) stays armed and holds
+        its hull at the waterline (landed_state ON_GROUND: landed on the water)."""
+        if not (self.armed and self.behaviour == modes.LAND) or self.on_water:
             return
         frac = self.sim.submerged_fraction
         if (frac >= 0.5) if self._land_from_air else (frac <= 0.99):
-            self.disarm()
-            self.statustext(M.MAV_SEVERITY_INFO, "LAND: on the water surface, disarmed")
+            if self.sim.p.net_buoyancy_n > 0:
+                self.disarm()
+                self.statustext(M.MAV_SEVERITY_INFO, "LAND: on the water surface, disarmed, floating")
+            else:
+                self.on_water = True
+                self.statustext(M.MAV_SEVERITY_INFO, "LAND: on the water surface, holding (heavy trim)")
 
     def prearm_failure(self) -> str | None:
         h = self.health()
@@ -489,6 +499,7 @@ class SitlAutopilot:
             if self.behaviour == modes.RTL:  # return at RTL_ALT above home, or higher if already higher
                 self._mode_anchor[2] = max(self.home[2] + self.params.bridge.rtl_altitude_m, float(pos[2]))
             self._land_from_air = bool(pos[2] >= self.water_z)
+            self.on_water = False
             if self._guided_armed():
                 self.lockstep.engage(self.t, self.clock.monotonic())
             self.statustext(M.MAV_SEVERITY_INFO, f"Mode {self.mode_name}")
