@@ -1,8 +1,13 @@
-"""`huauv bench train --json`: one JSON object keyed by algorithm with the three figures."""
+"""`huauv bench train --json`: one JSON object keyed by algorithm with the throughput figures,
+the projection at the default configuration (the one `huauv train` uses) and the float32
+one-thread baseline measured in the same run."""
 
 import json
+import os
 import subprocess
 import sys
+
+ALGOS = ("td3-lstm", "sac-lstm", "ddpg-mlp", "sac-mlp")
 
 
 def test_bench_train_quick_json():
@@ -10,12 +15,19 @@ def test_bench_train_quick_json():
                        capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr[-2000:]
     r = json.loads(p.stdout)
-    assert set(r) >= {"td3-lstm", "sac-lstm", "ddpg-mlp", "sac-mlp"}
-    for algo in ("td3-lstm", "sac-lstm", "ddpg-mlp", "sac-mlp"):
+    assert set(r) >= set(ALGOS)
+    assert r["cores"] == len(os.sched_getaffinity(0)) and r["torch_threads"] == 1
+    for algo in ALGOS:
         v = r[algo]
         assert v["env_steps_per_s"] > 0 and v["grad_steps_per_s"] > 0 and v["batch_size"] == 256
         per_step = 1 / v["env_steps_per_s"] + 1 / v["grad_steps_per_s"]  # the rates are rounded to 0.1
         assert abs(v["projected_1500_episodes_s"] / (1500 * 500 * per_step) - 1) < 2e-3
         assert v["projected_1500_episodes_s_train_every_4"] < v["projected_1500_episodes_s"]
+        base = 1500 * 500 * (1 / v["env_steps_per_s"] + 1 / v["grad_steps_per_s_float32"])
+        assert abs(v["projected_1500_episodes_s_float32"] / base - 1) < 2e-3
+        ratio = v["projected_1500_episodes_s_float32"] / v["projected_1500_episodes_s"]
+        assert abs(v["speedup_vs_float32"] - ratio) < 2e-3
+        assert v["precision"] in ("bf16", "float32")
     assert r["td3-lstm"]["mode"] == "recurrent" and "grad_steps_per_s_single" in r["td3-lstm"]
+    assert r["td3-lstm"]["precision_single"] == "float32"  # the one-step LSTM is faster in float32
     assert r["paper_gazebo_projected_1500_episodes_s"] == 1500 * 45

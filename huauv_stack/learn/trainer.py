@@ -245,6 +245,7 @@ def train(
             shutil.rmtree(out / "tb")
         meta = {**spec.key(), "checkpoint_every": spec.checkpoint_every, "max_steps": max_steps,
                 "episode_limit": limit, "obs_dim": obs_dim, "act_dim": act_dim,
+                "train_precision": agent.precision,  # what the config's precision resolved to on this CPU
                 **git_commit(), "versions": package_versions(), "argv": argv,
                 "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
         if spec.init:
