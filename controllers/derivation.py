@@ -26,10 +26,14 @@ Two functions, both SX (straight-line code, no branches that depend on data exce
        vertical force the tilt authority ramps to zero so that b3_d is continuous where the
        thrust changes sign.
     6. Desired attitude from b3_d and the yaw reference (hold, rate, or absolute target with a
-       rate limit; yaw leash): b1_d = normalize(b2_c x b3_d), b2_c = (-sin psi, cos psi, 0),
-       as PX4 does; no singularity for any tilt below 90 deg.
+       rate limit; yaw leash): R_d = Rz(psi) Ry(theta) Rx(phi), the attitude whose thrust axis
+       is b3_d and whose ZYX yaw is psi, so the heading commanded is the heading measured
+       (controllers.rotation.yaw_of_quat); no singularity for any tilt short of 90 deg to the
+       side (a forward lean to 85 deg, the water cruise, is regular).
     7. Lee attitude law: e_R = vee(R_d^T R - R^T R_d) / 2, e_w = w - R^T e3 psi_dot_ref,
-       tau = -k_R e_R - k_w e_w + w x J_eff w - (buoyancy moment), collective T = F . b3.
+       tau = -k_R e_R - k_w e_w + w x J_eff w - (buoyancy moment) - (angular damping at the
+       reference rate), collective T = F . b3. Heading is the ZYX yaw, atan2(R10, R00), the
+       same as controllers.rotation.yaw_of_quat.
     8. Allocation (below) to signed rotor speeds with each rotor's medium.
 
 `huauv_allocate(T, tau[3], wet[4], P) -> (w[4], f[4], wrench[4], rp_scale, yaw_scale, thrust_sat)`
@@ -167,7 +171,7 @@ def ctrl_step(x, sp, mem, g, P):
     dt = S["dt"]
     R = dyn.quat_to_rot(q)
     b3 = R[:, 2]
-    yaw = ca.atan2(-R[0, 1], R[1, 1])
+    yaw = ca.atan2(R[1, 0], R[0, 0])  # ZYX yaw (body x axis), as controllers.rotation
 
     # 1. reset
     reset = S["reset"] > 0.5
@@ -237,16 +241,28 @@ def ctrl_step(x, sp, mem, g, P):
     yaw_ref = _wrap(yaw_ref0 + step)
     e_yaw = _clamp(_wrap(yaw - yaw_ref), -G["yaw_leash"], G["yaw_leash"])
     yaw_ref = _wrap(yaw - e_yaw)
-    b2c = dyn.vec3(-ca.sin(yaw_ref), ca.cos(yaw_ref), 0)
-    b1d = ca.cross(b2c, b3d)
-    b1d = b1d / ca.norm_2(b1d)
-    b2d = ca.cross(b3d, b1d)
-    Rd = ca.horzcat(b1d, b2d, b3d)
+    # R_d = Rz(yaw_ref) Ry(theta) Rx(phi) with R_d e3 = b3d: its ZYX yaw is exactly yaw_ref
+    # (the heading the controller measures), for any tilt short of 90 deg sideways.
+    cy, sy = ca.cos(yaw_ref), ca.sin(yaw_ref)
+    bx = cy * b3d[0] + sy * b3d[1]  # b3d in the heading frame
+    by = -sy * b3d[0] + cy * b3d[1]
+    bz = b3d[2]
+    cphi = ca.sqrt(bx * bx + bz * bz) + _EPS
+    sphi = -by
+    cth, sth = bz / cphi, bx / cphi
+    b1h = dyn.vec3(cth, 0, -sth)
+    b2h = dyn.vec3(sth * sphi, cphi, cth * sphi)
+    Rz = ca.vertcat(ca.horzcat(cy, -sy, 0), ca.horzcat(sy, cy, 0), ca.horzcat(0, 0, 1))
+    Rd = ca.horzcat(Rz @ b1h, Rz @ b2h, b3d)
 
     # 7. attitude law
     e_R = 0.5 * dyn.vee(Rd.T @ R - R.T @ Rd)
-    e_w = w - R.T @ dyn.vec3(0, 0, yaw_rate_ff)
-    tau = -kR * e_R - kw * e_w + ca.cross(w, j_eff * w) - t_buoy
+    w_ref = R.T @ dyn.vec3(0, 0, yaw_rate_ff)
+    e_w = w - w_ref
+    # angular damping of the medium at the reference rate, fed forward as the drag is for the
+    # velocity (in water it is what a steady turn has to overcome)
+    _, t_damp_ref = dyn.drag_body(ca.DM.zeros(3), w_ref, s, P)
+    tau = -kR * e_R - kw * e_w + ca.cross(w, j_eff * w) - t_buoy - t_damp_ref
     T = ca.dot(F_lim, b3)
 
     # 8. allocation

@@ -45,7 +45,10 @@ class GainSet:
         0.0, "N", 0.0, 50.0,
         "vertical force below which the tilt authority ramps to zero (continuity of the thrust "
         "axis where a reversible thrust changes sign; 0 disables)")
-    max_yaw_rate_radps: float = param(1.0, "rad/s", 0.01, 10.0, "yaw reference rate limit")
+    max_yaw_rate_radps: float = param(
+        1.25, "rad/s", 0.01, 10.0,
+        "yaw reference rate limit (default: the action's largest yaw change, 0.25 rad per 0.2 s "
+        "navigation step, so a full yaw action is followed in full)")
 
     def __post_init__(self) -> None:
         validate(self)
@@ -83,14 +86,6 @@ def water_gains_for(p: VehicleParams, air: GainSet = AUTHORS_AIR_GAINS) -> GainS
 
 
 DEFAULT_WATER_GAINS = water_gains_for(DEFAULT_VEHICLE)
-
-# Water "cruise" (Loon-Copter style): the same set with the thrust axis allowed to lean to
-# 85 deg. A nearly neutral quadrotor holding depth can push horizontally only with the
-# horizontal part of a tilted thrust whose vertical part cancels the net buoyancy, so at
-# 0.25 m/s (about 1.8 N of drag) it must lean some 70 deg. Not the default: the sonar then looks
-# at the surface, and near the surface the hull would breach.
-WATER_CRUISE_GAINS = dataclasses.replace(DEFAULT_WATER_GAINS, max_tilt_deg=85.0)
-
 
 @dataclass(frozen=True)
 class ControllerGains:
@@ -138,7 +133,8 @@ class InputLimits:
     max_angular_rate_radps: float = param(35.0, "rad/s", 0.1, 1000.0, "|body rate| per axis")
     quat_norm_tol: float = param(0.05, "1", 1e-9, 0.5, "allowed | |q| - 1 |")
     max_setpoint_speed_mps: float = param(3.0, "m/s", 0.01, 100.0, "|velocity setpoint| per axis")
-    max_setpoint_yaw_rate_radps: float = param(3.0, "rad/s", 0.01, 100.0, "|yaw-rate setpoint|")
+    max_setpoint_yaw_rate_radps: float = param(
+        1.25, "rad/s", 0.01, 100.0, "|yaw-rate setpoint| (the action's 0.25 rad per 0.2 s step)")
     max_abs_yaw_rad: float = param(100.0, "rad", 3.2, 1e6, "|absolute yaw setpoint| (wrapped)")
     min_dt_s: float = param(1.0e-4, "s", 1e-6, 1.0, "shortest time step")
     max_dt_s: float = param(0.1, "s", 1e-4, 10.0, "longest time step")

@@ -28,6 +28,7 @@ from controllers.derivation import DIAG_LAYOUT, MEMORY_LAYOUT, SETPOINT_LAYOUT, 
 from controllers.gains import ControllerGains, InputLimits, gain_vector
 from controllers.native import load_kernel
 from controllers.params import DEFAULT_VEHICLE, VehicleParams
+from controllers.rotation import yaw_of_quat
 from controllers.types import RotorCommand, VehicleState, VelocitySetpoint
 
 _D = DIAG_LAYOUT.slices()
@@ -151,13 +152,9 @@ _NAN_DIAG.setflags(write=False)
 
 
 def yaw_of(quat_wxyz) -> float:
-    """Heading of a (w, x, y, z) body->world quaternion, as the controller measures it
-    (atan2(-R01, R11): the direction of the body y axis projected on the horizontal)."""
-    w, x, y, z = (float(c) for c in quat_wxyz)
-    n = w * w + x * x + y * y + z * z
-    r01 = 2 * (x * y - w * z) / n
-    r11 = 1 - 2 * (x * x + z * z) / n
-    return math.atan2(-r01, r11)
+    """Heading of a (w, x, y, z) body->world quaternion, as the controller measures it: the ZYX
+    yaw (body x axis projected on the horizontal), controllers.rotation.yaw_of_quat."""
+    return yaw_of_quat(quat_wxyz)
 
 
 class GeometricController:
@@ -262,10 +259,18 @@ class GeometricController:
                 return f"state.{name}: shape {a.shape}, expected ({n},)"
             x[sl] = a
         x[13] = float(state.submerged_fraction)
-        wet = state.rotor_in_water
-        if len(wet) != 4:
-            return f"state.rotor_in_water: {len(wet)} entries, expected 4"
-        x[14:18] = [1.0 if b else 0.0 for b in wet]
+        frac = state.rotor_wet_fraction
+        if frac is None:
+            wet = state.rotor_in_water
+            if len(wet) != 4:
+                return f"state.rotor_in_water: {len(wet)} entries, expected 4"
+            x[14:18] = [1.0 if b else 0.0 for b in wet]
+        else:
+            if len(frac) != 4:
+                return f"state.rotor_wet_fraction: {len(frac)} entries, expected 4"
+            x[14:18] = frac
+            if not all(0.0 <= float(f) <= 1.0 for f in frac):
+                return f"state.rotor_wet_fraction: {list(frac)} outside [0, 1]"
         if not (np.abs(x) <= self._x_bound).all() or not x[13] >= 0.0:
             return self._state_reason(x)
         q = x[6:10]

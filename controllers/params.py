@@ -100,19 +100,54 @@ class VehicleParams:
     # Underwater the ESCs run in bidirectional ("3D") mode, as on ROV thrusters, so a slightly
     # buoyant vehicle can push down to hold depth. In air the rotors only spin forward.
     reversible_in_water: bool = True
-    # Net buoyancy as a fraction of weight: +1.5 % (slightly positive, the usual fail-safe choice
-    # for underwater vehicles: a vehicle that loses power surfaces). HUAUVs are ballasted near
-    # neutral (Drews-Jr et al. 2014).
-    net_buoyancy_fraction: float = 0.015
+    # Net buoyancy as a fraction of weight, fully submerged: -18 %, trimmed heavy (3.4 N). A
+    # quadrotor's only horizontal force underwater is its tilted thrust, and at constant depth
+    # the thrust's vertical part must carry the net weight, so the horizontal authority is
+    # |net weight| tan(tilt): near neutral (the old +1.5 %) a 25 deg lean gives 0.13 N against
+    # the 1.8 N of drag at 0.25 m/s. Trimmed heavy, as the Loon-Copter floods its ballast tank
+    # to dive (Maia et al., IROS 2017), 3.4 N tan(25 deg) = 1.6 N holds about 0.25 m/s at a lean
+    # the levelled sonar and the surface allow (docs/physics.md). The price: without power it
+    # sinks (the tank floor is 1.5 m down).
+    net_buoyancy_fraction: float = -0.18
     # Centre of buoyancy above the centre of mass (body z), for a restoring moment.
     cob_height_m: float = 0.02
-    # Added mass, as a fraction of the displaced water mass rho V (strip theory for a flat
-    # box: small in surge/sway, about 1 in heave) and added inertia as a fraction of the rigid
-    # inertia. Applied as MuJoCo joint armature, i.e. inside the implicit mass matrix.
-    added_mass_coeff: tuple[float, float, float] = (0.3, 0.3, 1.0)
-    added_inertia_coeff: tuple[float, float, float] = (0.3, 0.3, 0.2)
+    # Propeller radius (RotorS firefly `radius_rotor`, 0.1 m); sets the depth scale of the
+    # ventilation curve below (thrust loss near the surface is a function of h / R).
+    rotor_radius_m: float = 0.1
+    # Fraction of the 0.47 x 0.47 m top face that is solid (arms, electronics box, guards); the
+    # same figure the face-on drag area uses (_TOP_AREA_M2).
+    top_solidity: float = 0.35
     air_drag: MediumDrag = field(default=AIR_DRAG)
     water_drag: MediumDrag = field(default=WATER_DRAG)
+
+    # --- added mass (potential flow, body axes, fully submerged; docs/physics.md) -----------
+    @property
+    def added_mass_kg(self) -> tuple[float, float, float]:
+        """Surge, sway: strip theory of the 0.47 x 0.09 m side face moving broadside, rho pi
+        (h/2)^2 per metre of face (2-D flat plate, Newman 1977 Table 4.1). Heave: the solid part
+        of the top face as the circular disc of the same area, 8/3 rho a^3 (Lamb 1932 s.108)."""
+        lx, ly, h = self.hull_size_m
+        strip = RHO_WATER_KGPM3 * math.pi * (h / 2.0) ** 2  # kg per metre of face
+        a = self.equivalent_disc_radius_m
+        return (strip * ly, strip * lx, 8.0 / 3.0 * RHO_WATER_KGPM3 * a**3)
+
+    @property
+    def added_inertia_kgm2(self) -> tuple[float, float, float]:
+        """Roll, pitch: the same disc turning about a diameter, 16/45 rho a^5 (Lamb 1932 s.108).
+        Yaw: strip theory of the four side faces, each a plate of length L turning about its
+        centre, rho pi (h/2)^2 L^3 / 12 per face (the faces' interaction is neglected)."""
+        lx, ly, h = self.hull_size_m
+        strip = RHO_WATER_KGPM3 * math.pi * (h / 2.0) ** 2
+        a = self.equivalent_disc_radius_m
+        j_disc = 16.0 / 45.0 * RHO_WATER_KGPM3 * a**5
+        j_yaw = 2.0 * strip * (lx**3 + ly**3) / 12.0
+        return (j_disc, j_disc, j_yaw)
+
+    @property
+    def equivalent_disc_radius_m(self) -> float:
+        """Radius of the disc with the solid top-face area (top_solidity of lx * ly)."""
+        lx, ly, _ = self.hull_size_m
+        return math.sqrt(self.top_solidity * lx * ly / math.pi)
 
     # --- derived (never stored twice) -----------------------------------------------------
     @property
@@ -132,15 +167,6 @@ class VehicleParams:
     def net_buoyancy_n(self) -> float:
         """Buoyancy minus weight when fully submerged (positive: floats up)."""
         return self.full_buoyancy_n - self.weight_n
-
-    @property
-    def added_mass_kg(self) -> tuple[float, float, float]:
-        m = RHO_WATER_KGPM3 * self.displaced_volume_m3
-        return tuple(c * m for c in self.added_mass_coeff)  # type: ignore[return-value]
-
-    @property
-    def added_inertia_kgm2(self) -> tuple[float, float, float]:
-        return tuple(c * j for c, j in zip(self.added_inertia_coeff, self.inertia_kgm2, strict=True))  # type: ignore[return-value]
 
     def rotor_positions_m(self) -> tuple[tuple[float, float, float], ...]:
         """Rotor hub positions in the body frame (FLU)."""

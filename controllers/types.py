@@ -19,7 +19,10 @@ class VehicleState:
     quat_wxyz: np.ndarray  # (4,) body -> world
     angular_velocity_radps: np.ndarray  # (3,) body
     submerged_fraction: float  # hull volume fraction below the surface, [0, 1]
-    rotor_in_water: tuple[bool, bool, bool, bool]  # per rotor hub
+    rotor_in_water: tuple[bool, bool, bool, bool]  # per rotor: immersion above one half
+    # Per rotor, the fraction of its water thrust the rotor develops at its depth (0 in air, 1
+    # deep; the sim's ventilation curve, docs/physics.md). None: taken from rotor_in_water.
+    rotor_wet_fraction: tuple[float, float, float, float] | None = None
 
 
 @dataclass(frozen=True)

@@ -4,10 +4,14 @@ MuJoCo's fluid model has one global density and no buoyancy, so the sim applies 
 each control tick (zero-order hold over the physics sub-steps):
 - buoyancy from the submerged volume fraction of the hull, at the centre of the submerged volume
   (plus the ballast offset cob_height_m), hence a restoring moment;
-- linear + quadratic drag and angular damping, blended by the submerged fraction;
-- added mass, blended the same way and applied as joint armature (inside MuJoCo's implicit mass
-  matrix, so it is integrated stably however large it is against the rigid mass);
-- per-rotor thrust scaled by the density at each rotor hub, with per-medium speed limits and the
+- linear + quadratic drag and angular damping, blended by the submerged fraction, integrated
+  implicitly over the tick (tick_wrench: no drag can reverse a velocity);
+- added mass and inertia (body-frame diagonal tensor, scaled by the submerged fraction) with its
+  Coriolis terms and the Munk moment, applied as the force that makes MuJoCo's rigid-body
+  acceleration equal the Kirchhoff equations' (tick_wrench); momentum is conserved when the
+  added mass grows on entry (entry_velocity);
+- per-rotor thrust scaled by the density at each rotor, which varies smoothly with the rotor's
+  depth (the ventilation curve of rotor_immersion), with the matching speed limits and the
   motor's asymmetric first-order lag;
 - an Ornstein-Uhlenbeck wind in air and an optional current in water.
 Frames: world z up; body FLU. See docs/physics.md for the parameters and their sources.
@@ -20,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.params import RHO_AIR_KGPM3, RHO_WATER_KGPM3, VehicleParams
+from controllers.params import GRAVITY_MPS2, RHO_AIR_KGPM3, RHO_WATER_KGPM3, VehicleParams
 
 HULL_GRID = (4, 4, 6)  # sample cells of the hull volume for the submerged fraction
 
@@ -95,25 +99,49 @@ def drag_wrench(
     return rot_wb @ f_b, rot_wb @ t_b
 
 
-def rotor_water_fraction(hub_z_w: np.ndarray, water_z: float) -> np.ndarray:
-    """1 for a rotor whose hub is under the surface, else 0.
+# Thrust loss of a propeller near the free surface (ventilation and partial submergence):
+# beta = 1 - 0.675 (1 - 0.769 h/R)^1.258 for h/R < 1.3, beta = 1 deeper (Minsaas, Thon and
+# Kauczynski 1987, "Estimation of required thruster capacity for operation of offshore vessels
+# under severe weather conditions", PRADS 87, the curve used for ventilation losses of thrusters
+# in dynamic positioning); h is the depth of the propeller centre, R its radius. The curve is continued below
+# h = 0 to its zero at h/R = -0.477 (our extension: the blades reach into the water as the
+# surface is pulled up under the disc), so it is continuous from air to water.
+VENT_A = 0.675
+VENT_B = 0.769
+VENT_C = 1.258
 
-    The switch is sharp at the hub, evaluated once per control tick, so the controller (which
-    sees rotor_in_water at the start of the tick) and the physics always agree on each rotor's
-    medium. A blend over the disc would put the rotor at a density the controller cannot know,
-    and a prop at air speed in half-density "water" saturates at full thrust for a tick.
-    """
-    return (hub_z_w < water_z).astype(float)
+
+def rotor_immersion(hub_z_w: np.ndarray, water_z: float, radius_m: float) -> np.ndarray:
+    """Per rotor, the fraction of the water thrust it develops at its depth, in [0, 1]:
+    0 in air, 1 deeper than 1.3 radii, continuous in between (the ventilation curve above).
+    The rotor's effective density is rho_air + beta (rho_water - rho_air); the controller reads
+    the same beta in its state (VehicleState.rotor_wet_fraction)."""
+    x = (water_z - hub_z_w) / radius_m
+    base = np.maximum(1.0 - VENT_B * x, 0.0)
+    # libm's pow per rotor (what the C kernel calls), not numpy's vector power
+    powered = np.array([math.pow(float(b), VENT_C) for b in base])
+    return np.clip(1.0 - VENT_A * powered, 0.0, 1.0)
 
 
 def rotor_density(water_fraction: np.ndarray) -> np.ndarray:
     return RHO_AIR_KGPM3 + water_fraction * (RHO_WATER_KGPM3 - RHO_AIR_KGPM3)
 
 
-def rotor_speed_limits(p: VehicleParams, rho: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per-rotor (min, max) signed speed in the medium each rotor is in."""
+def immersed_rotor_speed(w: np.ndarray, wet_old: np.ndarray, wet_new: np.ndarray) -> np.ndarray:
+    """Rotor speeds after the immersion changed. The motor's torque (current) is the continuous
+    quantity; the prop, whose inertia is small against the fluid's load, settles within a few ms
+    at the speed where the load torque km k_f(rho) w^2 equals it: w' = w sqrt(rho_old / rho_new),
+    so the thrust is continuous through the surface (and stays within the torque limit)."""
+    rho_old, rho_new = rotor_density(wet_old), rotor_density(wet_new)
+    return np.where(wet_new != wet_old, w * np.sqrt(rho_old / rho_new), w)
+
+
+def rotor_speed_limits(p: VehicleParams, rho: np.ndarray, wet: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-rotor (min, max) signed speed at each rotor's effective density: the ESC's torque
+    limit gives the same thrust limit at every density; reversed only at least half wet (the
+    controller's rule, controllers.dynamics.rotor_medium)."""
     wmax = p.max_rotor_speed_air_radps * np.sqrt(RHO_AIR_KGPM3 / rho)
-    reversible = p.reversible_in_water & (rho > 10.0 * RHO_AIR_KGPM3)
+    reversible = p.reversible_in_water & (wet >= 0.5)
     return np.where(reversible, -wmax, 0.0), wmax
 
 
@@ -128,7 +156,8 @@ def motor_step(
     """
     speeding_up = np.abs(w_cmd) > np.abs(w0)
     tau = np.where(speeding_up, p.motor_tau_up_s, p.motor_tau_down_s * spin_down_scale)
-    e1 = np.exp(-dt_s / tau)
+    # libm's exp per rotor (what the C kernel calls), not numpy's vector exp
+    e1 = np.array([math.exp(-dt_s / t) for t in tau.tolist()])
     a = w0 - w_cmd
     w1 = w_cmd + a * e1
     # mean of w(t)^2 for w = c + a e^{-t/tau} over [0, dt]
@@ -136,9 +165,101 @@ def motor_step(
     k2 = tau / (2.0 * dt_s) * (1.0 - e1 * e1)
     mean_sq = w_cmd * w_cmd + 2.0 * w_cmd * a * k1 + a * a * k2
     same_sign = (w0 * w_cmd) >= 0.0
-    mid = w_cmd + a * np.exp(-dt_s / (2.0 * tau))
+    mid = w_cmd + a * np.array([math.exp(-dt_s / (2.0 * t)) for t in tau.tolist()])
     signed = np.where(same_sign, np.sign(w_cmd + w0) * mean_sq, mid * np.abs(mid))
     return w1, signed
+
+
+def _theta_div(h: np.ndarray, D: np.ndarray) -> np.ndarray:
+    """1 + theta h D with theta = max(1/2, 1 - 1/(h D)): trapezoidal (second order) while
+    h D <= 2, more implicit beyond, so that drag alone never more than stops a velocity."""
+    hd = h * D
+    theta = np.maximum(0.5, 1.0 - 1.0 / np.maximum(hd, 1e-300))
+    return 1.0 + theta * hd
+
+
+def tick_wrench(
+    p: VehicleParams, frac: float, rot_wb: np.ndarray, vel_w: np.ndarray, omega_b: np.ndarray,
+    wind_w: np.ndarray, current_w: np.ndarray, thrust_n: np.ndarray, rotor_pos_b: np.ndarray,
+    f_buoy_w: np.ndarray, t_buoy_w: np.ndarray, dt_s: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The force and torque (world, about the CoM) to put in xfrc_applied for one tick, so that
+    MuJoCo's rigid body (mass m, inertia J, gravity, the thrust actuators) accelerates as
+
+        (m + s A) alpha = F - s [omega x (A v_r) - A (omega x v_r)]            (linear)
+        (J + s Ja) omega_dot = tau - omega x ((J + s Ja) omega) - s v_r x (A v_r)   (angular)
+
+    with alpha the world acceleration in body axes, v_r the velocity relative to the water in
+    body axes, A / Ja the full-submersion added mass / inertia (diagonal, body axes), s the
+    submerged fraction, F / tau every applied force in body axes (gravity, buoyancy, thrust,
+    drag). These are Kirchhoff's equations for a body in an ideal fluid (Fossen 2011 eq. 6.41 to
+    6.45); the last angular term is the Munk moment.
+
+    Drag (blended, linear + quadratic, per body axis) is integrated implicitly with the rest of
+    the right-hand side: per axis alpha_k = (G_k + F_d,k) / (M_k (1 + theta h_k D_k)), with
+    h_k = dt / M_k and D_k = dF_d,k/dv, so terminal velocities are exact and no drag reverses a
+    velocity within the tick, whatever the speed.
+    """
+    a, w = p.air_drag, p.water_drag
+    R = rot_wb
+    m = p.mass_kg
+    J = np.asarray(p.inertia_kgm2)
+    Am = frac * np.asarray(p.added_mass_kg)
+    Aj = frac * np.asarray(p.added_inertia_kgm2)
+    Mt = m + Am
+    Mr = J + Aj
+    va = R.T @ (vel_w - wind_w)
+    vr = R.T @ (vel_w - current_w)
+    om = omega_b
+    one_m = 1.0 - frac
+    # drag and its slope, blended
+    fd = one_m * -(np.asarray(a.lin_nspm) * va + np.asarray(a.quad_ns2pm2) * np.abs(va) * va) \
+        + frac * -(np.asarray(w.lin_nspm) * vr + np.asarray(w.quad_ns2pm2) * np.abs(vr) * vr)
+    Df = one_m * (np.asarray(a.lin_nspm) + 2.0 * np.asarray(a.quad_ns2pm2) * np.abs(va)) \
+        + frac * (np.asarray(w.lin_nspm) + 2.0 * np.asarray(w.quad_ns2pm2) * np.abs(vr))
+    td = one_m * -(np.asarray(a.ang_lin_nmsprad) * om + np.asarray(a.ang_quad_nms2prad2) * np.abs(om) * om) \
+        + frac * -(np.asarray(w.ang_lin_nmsprad) * om + np.asarray(w.ang_quad_nms2prad2) * np.abs(om) * om)
+    Dt = one_m * (np.asarray(a.ang_lin_nmsprad) + 2.0 * np.asarray(a.ang_quad_nms2prad2) * np.abs(om)) \
+        + frac * (np.asarray(w.ang_lin_nmsprad) + 2.0 * np.asarray(w.ang_quad_nms2prad2) * np.abs(om))
+    # thrust and its moments (body): rotor i at r_i pushes T_i along +z, reaction -spin km T_i
+    T = np.asarray(thrust_n)
+    spin = np.asarray(p.rotor_spin, dtype=float)
+    f_thr = np.array([0.0, 0.0, T.sum()])
+    t_thr = np.array([
+        (rotor_pos_b[1] * T).sum(), -(rotor_pos_b[0] * T).sum(), (-spin * p.moment_constant_m * T).sum(),
+    ])
+    g_w = np.array([0.0, 0.0, -m * GRAVITY_MPS2])
+    # the non-drag right-hand sides
+    Avr = Am * vr
+    G = R.T @ (g_w + f_buoy_w) + f_thr - (np.cross(om, Avr) - Am * np.cross(om, vr))
+    Mw = Mr * om
+    H = R.T @ t_buoy_w + t_thr - np.cross(om, Mw) - np.cross(vr, Avr)
+    alpha = (G + fd) / (Mt * _theta_div(dt_s / Mt, Df))
+    omega_dot = (H + td) / (Mr * _theta_div(dt_s / Mr, Dt))
+    # what MuJoCo adds by itself: gravity and the thrust actuators; and J w_dot + w x J w = tau
+    force_w = m * (R @ alpha) - g_w - R @ f_thr
+    torque_b = J * omega_dot + np.cross(om, J * om) - t_thr
+    return force_w, R @ torque_b
+
+
+def entry_velocity(
+    p: VehicleParams, frac_old: float, frac_new: float, rot_wb: np.ndarray, vel_w: np.ndarray,
+    omega_b: np.ndarray, current_w: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Velocities after the added mass grows from frac_old to frac_new (momentum of body and
+    entrained water conserved per body axis: v_r' = v_r (M + s_old A) / (M + s_new A)). When it
+    shrinks the velocity is kept (the water's momentum stays in the wake), so the crossing
+    never creates kinetic energy."""
+    if not frac_new > frac_old:
+        return vel_w, omega_b
+    A = np.asarray(p.added_mass_kg)
+    Ja = np.asarray(p.added_inertia_kgm2)
+    J = np.asarray(p.inertia_kgm2)
+    m = p.mass_kg
+    vr = rot_wb.T @ (vel_w - current_w)
+    vr = vr * ((m + frac_old * A) / (m + frac_new * A))
+    om = omega_b * ((J + frac_old * Ja) / (J + frac_new * Ja))
+    return current_w + rot_wb @ vr, om
 
 
 @dataclass

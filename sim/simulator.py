@@ -2,9 +2,11 @@
 sim.medium, applied each control tick (zero-order hold over the physics sub-steps).
 
 One control tick: read the state -> call the inner-loop hook (a controller returning rotor
-speed commands) -> motor lag and per-rotor medium -> thrust to the actuators, buoyancy, drag and
-wind to xfrc_applied, added mass to the armature -> mj_step(nstep = physics steps per tick) ->
-sample the navigation sensors that are due.
+speed commands) -> motor lag at each rotor's immersion -> thrust to the actuators; buoyancy,
+implicit drag, wind, added mass (Kirchhoff's equations, sim.medium.tick_wrench) to xfrc_applied
+-> mj_step(nstep = physics steps per tick) -> medium for the next tick (submersion, momentum
+conserved where the added mass grows, buoyancy, rotor immersion) -> sample the navigation
+sensors that are due.
 
 Two implementations of that tick, with the same physics: the numpy reference (_tick, in this
 file, on the functions of sim.medium) and the C kernel of sim.fast, which runs a whole step(...)
@@ -15,7 +17,9 @@ same trajectories to rounding (tests/test_sim_fast.py); see docs/performance.md.
 
 from __future__ import annotations
 
+import logging
 import math
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -36,6 +40,37 @@ from sim.scenario import Scenario
 from sim.sensors import RangeSensors, reduce_to_obs
 
 Controller = Callable[[VehicleState, float], RotorCommand]
+
+
+_MJ_LOG = logging.getLogger("sim.mujoco")
+# MuJoCo warnings seen by this process (first line of the message -> count). MuJoCo's default
+# handler appends each to MUJOCO_LOG.TXT in the working directory; ours logs them instead.
+MUJOCO_WARNINGS: Counter[str] = Counter()
+
+
+def _on_mujoco_warning(msg: str) -> None:
+    MUJOCO_WARNINGS[msg.split(" Time =")[0]] += 1
+    _MJ_LOG.warning("MuJoCo: %s", msg)
+
+
+def install_mujoco_warning_handler() -> None:
+    """Count and log MuJoCo's warnings (logger "sim.mujoco") instead of letting MuJoCo write
+    MUJOCO_LOG.TXT into the user's folder; a handler someone else installed is kept."""
+    if mujoco.get_mju_user_warning() is None:
+        mujoco.set_mju_user_warning(_on_mujoco_warning)
+
+
+def _finite_vector(what: str, value, n: int) -> np.ndarray:
+    """value as a new float vector of n finite numbers, or a one-line ValueError naming it."""
+    try:
+        a = np.array(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{what}: {value!r} is not {n} numbers ({exc})") from None
+    if a.shape != (n,):
+        raise ValueError(f"{what}: {a.size} values, expected {n}")
+    if not np.isfinite(a).all():
+        raise ValueError(f"{what}: {a.tolist()} is not finite")
+    return a
 
 
 @dataclass(frozen=True)
@@ -66,6 +101,7 @@ class SimConfig:
 
 class Simulator:
     def __init__(self, scenario: Scenario, config: SimConfig = SimConfig(), seed: int = 0):
+        install_mujoco_warning_handler()
         self.scenario = scenario
         self.config = config
         self.p = config.params
@@ -86,8 +122,6 @@ class Simulator:
         self._grid = medium.hull_grid(self.p)
         self._rotor_pos_b = np.array(self.p.rotor_positions_m()).T  # (3, 4)
         self._kf_air = self.p.thrust_coeff_air_nps2
-        # full-submersion added mass (surge, sway, heave) and inertia: the free joint's armature
-        self._added_armature = np.array([*self.p.added_mass_kg, *self.p.added_inertia_kgm2])
         self._rot = np.zeros(9)
         self._controller: Controller | None = None
         self._frozen: np.ndarray | None = None
@@ -137,6 +171,12 @@ class Simulator:
         velocity_mps=(0.0, 0.0, 0.0),
         rotor_speed_radps: float | None = None,
     ) -> None:
+        position_m = _finite_vector("reset position_m", position_m, 3)
+        velocity_mps = _finite_vector("reset velocity_mps", velocity_mps, 3)
+        if not math.isfinite(float(yaw_rad)):
+            raise ValueError(f"reset yaw_rad: {yaw_rad} is not finite")
+        if rotor_speed_radps is not None and not math.isfinite(float(rotor_speed_radps)):
+            raise ValueError(f"reset rotor_speed_radps: {rotor_speed_radps} is not finite")
         mujoco.mj_resetData(self.m, self.d)
         self.d.qpos[0:3] = position_m
         self.d.qpos[3:7] = (math.cos(yaw_rad / 2), 0.0, 0.0, math.sin(yaw_rad / 2))
@@ -157,10 +197,11 @@ class Simulator:
         self.measurements: list[Measurement] = []
         self.thrust_n = np.zeros(4)
         self.buoyancy_n = np.zeros(3)
+        self.buoyancy_torque_nm = np.zeros(3)
         self.submerged_fraction = 0.0
         self.rotor_water = np.zeros(4)
         self._frozen = None
-        self._update_medium(step_wind=False)
+        self._update_medium(step_wind=False, conserve=False)
 
     def set_wind(self, mean_mps, sigma_mps: float, tau_s: float) -> None:
         """Turn on OU wind for this episode (after reset): gusts around mean_mps (world)."""
@@ -176,8 +217,9 @@ class Simulator:
         self._controller = controller
 
     def set_rotor_command(self, rotor_speed_radps) -> None:
-        """Direct rotor speed commands (rad/s, signed); held until changed."""
-        self.rotor_cmd_radps = np.asarray(rotor_speed_radps, dtype=float).copy()
+        """Direct rotor speed commands (rad/s, signed); held until changed. A non-finite or
+        misshaped command is refused (ValueError) and the held command is kept."""
+        self.rotor_cmd_radps = _finite_vector("rotor command rotor_speed_radps", rotor_speed_radps, 4)
 
     def freeze(self, on: bool = True) -> None:
         """Hold the vehicle at its current pose (the spawn hold before arming in SITL)."""
@@ -201,8 +243,9 @@ class Simulator:
         d = self.d
         if self._controller is not None:
             cmd = self._controller(self.state(), float(d.time))
-            self.rotor_cmd_radps = np.asarray(cmd.rotor_speed_radps, dtype=float)
+            self.rotor_cmd_radps = _finite_vector("controller rotor_speed_radps", cmd.rotor_speed_radps, 4)
         self._apply_rotors()
+        self._apply_wrench()
         v0 = d.qvel[0:3].copy()
         mujoco.mj_step(self.m, d, nstep=self.n_sub)
         if d.ncon:
@@ -222,11 +265,12 @@ class Simulator:
 
     def _apply_rotors(self) -> None:
         p = self.p
-        rho = medium.rotor_density(self.rotor_water)
-        lo, hi = medium.rotor_speed_limits(p, rho)
+        wet = self.rotor_water
+        rho = medium.rotor_density(wet)
+        lo, hi = medium.rotor_speed_limits(p, rho, wet)
         w_cmd = np.clip(self.rotor_cmd_radps, lo, hi)
-        # Water loads a fast air-speed rotor so hard that it slows within a few ms: its speed
-        # is held inside the limit of the medium it is in.
+        # The ESC limits the motor torque: a rotor faster than its medium's limit is braked to
+        # it by the load within a few ms (the limit itself varies smoothly with depth).
         w0 = np.clip(self.rotor_speed_radps, lo, hi)
         self.rotor_speed_radps, mean_w2 = medium.motor_step(
             p, w0, w_cmd, self.dt_ctrl_s, np.sqrt(RHO_AIR_KGPM3 / rho)
@@ -234,23 +278,40 @@ class Simulator:
         self.thrust_n = self._kf_air * (rho / RHO_AIR_KGPM3) * mean_w2
         self.d.ctrl[:] = self.thrust_n
 
-    def _update_medium(self, step_wind: bool = True) -> None:
-        """Medium state and forces for the coming tick, from the current pose and velocity."""
+    def _apply_wrench(self) -> None:
+        """Buoyancy, drag, wind, current and added mass for this tick, into xfrc_applied."""
+        d = self.d
+        f, t = medium.tick_wrench(
+            self.p, self.submerged_fraction, self._rot.reshape(3, 3), d.qvel[0:3], d.qvel[3:6],
+            self.wind.state, self.current, self.thrust_n, self._rotor_pos_b, self.buoyancy_n,
+            self.buoyancy_torque_nm, self.dt_ctrl_s,
+        )
+        d.xfrc_applied[self.body_id, 0:3] = f
+        d.xfrc_applied[self.body_id, 3:6] = t
+
+    def _update_medium(self, step_wind: bool = True, conserve: bool = True) -> None:
+        """Medium state for the coming tick, from the current pose and velocity."""
         d, p = self.d, self.p
         pos = d.qpos[0:3]
         mujoco.mju_quat2Mat(self._rot, d.qpos[3:7])
         R = self._rot.reshape(3, 3)
         frac, centroid = medium.submersion(self._grid, pos, R, self.water_z)
+        if conserve and frac > self.submerged_fraction:
+            v, w = medium.entry_velocity(p, self.submerged_fraction, frac, R, d.qvel[0:3],
+                                         d.qvel[3:6], self.current)
+            d.qvel[0:3] = v
+            d.qvel[3:6] = w
         self.submerged_fraction = frac
         hub_z = pos[2] + R[2] @ self._rotor_pos_b
-        self.rotor_water = medium.rotor_water_fraction(hub_z, self.water_z)
-        wind = self.wind.step(self.dt_ctrl_s, self._wind_rng) if (self.wind_on and step_wind) else self.wind.state
+        wet = medium.rotor_immersion(hub_z, self.water_z, p.rotor_radius_m)
+        if conserve:
+            self.rotor_speed_radps = medium.immersed_rotor_speed(self.rotor_speed_radps, self.rotor_water, wet)
+        self.rotor_water = wet
+        if self.wind_on and step_wind:
+            self.wind.step(self.dt_ctrl_s, self._wind_rng)
         fb, tb = medium.buoyancy_wrench(p, frac, centroid, pos, R)
-        fd, td = medium.drag_wrench(p, frac, R, d.qvel[0:3], d.qvel[3:6], wind, self.current)
         self.buoyancy_n = fb
-        d.xfrc_applied[self.body_id, 0:3] = fb + fd
-        d.xfrc_applied[self.body_id, 3:6] = tb + td
-        self.m.dof_armature[:] = frac * self._added_armature
+        self.buoyancy_torque_nm = tb
 
     # -- the C kernel (sim.fast): the same ticks as _tick ---------------------------------
     def _fast_pack(self) -> np.ndarray:
@@ -274,6 +335,9 @@ class Simulator:
         else:
             st[S["frozen"]] = 0.0
         st[S["contact"]] = 0.0
+        st[S["buoyancy"]] = self.buoyancy_n
+        st[S["buoyancy_torque"]] = self.buoyancy_torque_nm
+        st[S["rot"]] = self._rot
         return st
 
     def _fast_unpack(self, st: np.ndarray, ticks: int) -> None:
@@ -282,6 +346,7 @@ class Simulator:
         self.rotor_cmd_radps = st[S["rotor_cmd"]].copy()
         self.thrust_n = st[S["thrust"]].copy()
         self.buoyancy_n = st[S["buoyancy"]].copy()
+        self.buoyancy_torque_nm = st[S["buoyancy_torque"]].copy()
         self.submerged_fraction = float(st[S["frac"]])
         self.rotor_water = st[S["rotor_water"]].copy()
         self._rot[:] = st[S["rot"]]
@@ -310,7 +375,8 @@ class Simulator:
         if hook is not None and binding is None:  # a Python inner loop: one tick per call
             for _ in range(n):
                 cmd = hook(self.state(), float(self.d.time))
-                self.rotor_cmd_radps = np.asarray(cmd.rotor_speed_radps, dtype=float)
+                self.rotor_cmd_radps = _finite_vector("controller rotor_speed_radps",
+                                                      cmd.rotor_speed_radps, 4)
                 self._fast_run(k, 1, None)
             return
         self._fast_run(k, n, binding, hook)
@@ -341,6 +407,7 @@ class Simulator:
             angular_velocity_radps=d.qvel[3:6].copy(),
             submerged_fraction=self.submerged_fraction,
             rotor_in_water=tuple(bool(w > 0.5) for w in self.rotor_water),  # type: ignore[arg-type]
+            rotor_wet_fraction=tuple(float(w) for w in self.rotor_water),  # type: ignore[arg-type]
         )
 
     def rotation(self) -> np.ndarray:

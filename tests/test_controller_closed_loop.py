@@ -6,10 +6,9 @@
 Figures asserted (bounds stated here, measured values in docs/controllers.md):
 - hover in air and depth hold underwater: drift < 5 cm over 10 s; a buoyancy the controller's
   model lacks (0.28 N) is integrated out (final depth error < 5 mm);
-- 0.25 m/s forward step in air, and in water with the cruise preset (WATER_CRUISE_GAINS):
-  overshoot < 20 %, steady-state error < 0.02 m/s, rise time (10-90 %) < 2 s;
-  with the default water set (tilt limit 25 deg) the vehicle holds its depth and the speed it
-  reaches is the one the tilt limit allows (the physics, not a tuning choice, see the test);
+- 0.25 m/s forward step in air, and in water with the default water set (tilt limit 25 deg,
+  the vehicle trimmed 18 % heavy): overshoot < 20 %, steady-state error < 0.02 m/s, rise time
+  (10-90 %) < 2 s, depth or altitude kept within 0.15 m;
 - dive from +1 m to -0.5 m and climb back out at 0.25 m/s, with and without 0.25 m/s forward:
   no contact, tilt < 30 deg, altitude error against the reference trajectory < 0.10 m while
   the hull is within 0.25 m of the surface;
@@ -30,7 +29,7 @@ import pytest
 
 pytest.importorskip("mujoco")
 
-from controllers.gains import WATER_CRUISE_GAINS, ControllerGains  # noqa: E402
+from controllers.gains import ControllerGains  # noqa: E402
 from controllers.geometric import GeometricController  # noqa: E402
 from controllers.params import DEFAULT_VEHICLE  # noqa: E402
 from controllers.types import VelocitySetpoint  # noqa: E402
@@ -138,18 +137,16 @@ def dive_and_climb(vx):
 
 @functools.cache
 def flight(name: str) -> Flight:
-    cruise = ControllerGains(water=WATER_CRUISE_GAINS)
     return {
         "hover_air": lambda: fly((0, 0, 2.5), const([0, 0, 0]), 10.0),
         "hold_water": lambda: fly((0, 0, -1.0), const([0, 0, 0]), 10.0),
-        # The controller believes the vehicle neutral; the sim's is 1.5 % buoyant (0.28 N).
+        # The controller believes the vehicle 1.5 % of its weight (0.28 N) heavier than it is.
         "hold_water_buoyancy_error": lambda: fly(
             (0, 0, -1.0), const([0, 0, 0]), 20.0,
-            ctrl_params=dataclasses.replace(DEFAULT_VEHICLE, net_buoyancy_fraction=0.0)),
+            ctrl_params=dataclasses.replace(
+                DEFAULT_VEHICLE, net_buoyancy_fraction=DEFAULT_VEHICLE.net_buoyancy_fraction - 0.015)),
         "step_air": lambda: fly((-2, 0, 2.5), step_at(1.0, [V_STEP, 0, 0]), 9.0),
-        "step_water_cruise": lambda: fly((-2, 0, -0.8), step_at(1.0, [V_STEP, 0, 0]), 12.0,
-                                         gains=cruise),
-        "step_water_default": lambda: fly((-2, 0, -0.8), step_at(1.0, [V_STEP, 0, 0]), 12.0),
+        "step_water": lambda: fly((-2, 0, -0.8), step_at(1.0, [V_STEP, 0, 0]), 12.0),
         "cross": lambda: fly((0, 0, 1.0), dive_and_climb(0.0), 17.0),
         "cross_forward": lambda: fly((-2.0, 0, 1.0), dive_and_climb(V_STEP), 17.0),
         "cross_forward_500hz": lambda: fly((-2.0, 0, 1.0), dive_and_climb(V_STEP), 17.0, hz=500),
@@ -208,7 +205,7 @@ def test_integral_removes_a_buoyancy_model_error():
     assert abs(dz[f.t > f.t[-1] - 2.0].mean()) < 0.005
 
 
-@pytest.mark.parametrize("name", ["step_air", "step_water_cruise"])
+@pytest.mark.parametrize("name", ["step_air", "step_water"])
 def test_forward_velocity_step(name):
     f = flight(name)
     assert f.all_valid and not f.contact
@@ -217,21 +214,8 @@ def test_forward_velocity_step(name):
     assert m["ss_error_mps"] < 0.02, m
     assert m["rise_time_s"] < 2.0, m
     assert np.max(np.abs(f.p[:, 2] - f.p[0, 2])) < 0.15  # altitude / depth kept meanwhile
-
-
-def test_default_water_set_holds_depth_and_speed_is_the_tilt_limited_one():
-    """With the default water set (tilt <= 25 deg, level enough for the sonar) a slightly
-    buoyant quadrotor cannot hold depth at 0.25 m/s: the only horizontal force is the tilted
-    thrust, and at constant depth its vertical part must cancel the 0.28 N net buoyancy, so the
-    horizontal part is at most about 0.28 N tan(25 deg) = 0.13 N against some 1.8 N of drag at
-    0.25 m/s. The controller keeps the depth (vertical priority) and settles at the speed whose
-    drag that force balances: a few cm/s."""
-    f = flight("step_water_default")
-    assert f.all_valid and not f.contact
-    assert np.max(np.abs(f.p[:, 2] - f.p[0, 2])) < 0.05
-    assert f.tilt_deg.max() < 25.0 + 2.0
-    v_end = f.v[f.t > f.t[-1] - 2.0, 0].mean()
-    assert 0.02 < v_end < 0.10
+    if name == "step_water":
+        assert f.tilt_deg.max() < 25.0 + 5.0  # the water set's lean limit, with its overshoot
 
 
 @pytest.mark.parametrize("name", ["cross", "cross_forward", "cross_forward_500hz"])
@@ -264,13 +248,10 @@ def report() -> dict:
     f = flight("hold_water_buoyancy_error")
     out["buoyancy_error_peak_m"] = float(np.max(f.p[:, 2] - f.p[0, 2]))
     out["buoyancy_error_final_m"] = float(np.mean(f.p[f.t > f.t[-1] - 2.0, 2] - f.p[0, 2]))
-    for name in ("step_air", "step_water_cruise"):
+    for name in ("step_air", "step_water"):
         for k, v in step_metrics(flight(name), 1.0, V_STEP).items():
             out[f"{name}_{k}"] = v
         out[f"{name}_max_tilt_deg"] = float(flight(name).tilt_deg.max())
-    f = flight("step_water_default")
-    out["step_water_default_speed_mps"] = float(f.v[f.t > f.t[-1] - 2.0, 0].mean())
-    out["step_water_default_max_tilt_deg"] = float(f.tilt_deg.max())
     for name in ("cross", "cross_forward", "cross_forward_500hz"):
         f = flight(name)
         out[f"{name}_alt_error_m"] = crossing_error_m(f)

@@ -54,11 +54,11 @@ def test_heavier_vehicle_sinks_at_the_old_hover_speed():
     assert az == pytest.approx(DEFAULT_VEHICLE.weight_n / 2.5 - GRAVITY_MPS2, rel=1e-12)
 
 
-def test_submerged_vehicle_rises_on_net_buoyancy_against_added_mass():
+def test_submerged_vehicle_moves_on_net_buoyancy_against_added_mass():
     p = DEFAULT_VEHICLE
     az = xdot(state(), np.zeros(4), wet=(1, 1, 1, 1), s=1.0)[5]
     assert az == pytest.approx(p.net_buoyancy_n / (p.mass_kg + p.added_mass_kg[2]), rel=1e-12)
-    assert p.net_buoyancy_n == pytest.approx(0.015 * p.weight_n, rel=1e-12)
+    assert p.net_buoyancy_n == pytest.approx(p.net_buoyancy_fraction * p.weight_n, rel=1e-12)
 
 
 def test_thrust_scales_with_density_and_reverses_in_water():

@@ -9,9 +9,12 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from controllers.gains import InputLimits
 from controllers.geometric import GeometricController
 from controllers.params import DEFAULT_VEHICLE, RHO_AIR_KGPM3, RHO_WATER_KGPM3
 from controllers.types import VehicleState, VelocitySetpoint
+
+_YAW_RATE_MAX = InputLimits().max_setpoint_yaw_rate_radps  # what update() accepts
 
 CTRL = GeometricController()
 P = DEFAULT_VEHICLE
@@ -43,7 +46,7 @@ axis = st.one_of(fl(-3, 3), st.just(float("nan")))
 setpoints = st.builds(
     VelocitySetpoint,
     velocity_mps=st.tuples(axis, axis, axis).map(np.array),
-    yaw_rate_radps=st.one_of(st.just(float("nan")), fl(-3, 3)),
+    yaw_rate_radps=st.one_of(st.just(float("nan")), fl(-_YAW_RATE_MAX, _YAW_RATE_MAX)),
     yaw_rad=st.one_of(st.just(float("nan")), fl(-50, 50)),
 )
 dts = fl(1e-4, 0.1)

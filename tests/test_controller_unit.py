@@ -54,7 +54,7 @@ def test_hover_in_air_commands_the_hover_speed():
         (0.0, (False,) * 4),  # air
         (0.5, (False,) * 4),  # hull half under, rotors (mid-plane) at the surface, dry
         (0.8, (True, False, True, False)),  # rotors crossing one by one
-        (1.0, (True,) * 4),  # submerged: net buoyancy up, thrust reversed to hold depth
+        (1.0, (True,) * 4),  # submerged: the trimmed-heavy vehicle's net weight carried
     ],
 )
 def test_feedforward_cancels_gravity_and_buoyancy_in_every_medium(s, wet):
@@ -68,8 +68,10 @@ def test_feedforward_cancels_gravity_and_buoyancy_in_every_medium(s, wet):
     np.testing.assert_allclose(xd[10:13], 0.0, atol=1e-9)  # angular acceleration
     expected_thrust = DEFAULT_VEHICLE.weight_n - s * DEFAULT_VEHICLE.full_buoyancy_n
     assert status.wrench_achieved[0] == pytest.approx(expected_thrust, abs=1e-9)
-    if s == 1.0:
-        assert status.thrust_reversed and (cmd.rotor_speed_radps < 0).all()
+    if s == 1.0:  # reversed exactly when the vehicle is buoyant
+        buoyant = DEFAULT_VEHICLE.net_buoyancy_n > 0
+        assert status.thrust_reversed == buoyant
+        assert ((cmd.rotor_speed_radps < 0) == buoyant).all()
 
 
 @pytest.mark.parametrize("s", [0.0, 1.0])

@@ -250,18 +250,21 @@ def test_hook_is_the_controller_as_a_callable(env1):
     np.testing.assert_array_equal(cmd.rotor_speed_radps, ref.rotor_speed_radps)
 
 
-def test_motor_constants_are_the_reference_expressions(env1):
-    sim = Simulator(env1, SimConfig(backend="numpy", nav_sensors=False))
-    from sim import medium
-
-    mc = fast.motor_constants(sim.p, sim.dt_ctrl_s)
-    w0 = np.array([1000.0, 1000.0, 10.0, 0.0])
-    cmd = np.array([1500.0, 200.0, 0.0, 0.0])
-    scale = np.array([mc["scale"][0], mc["scale"][0], mc["scale"][1], mc["scale"][0]])
-    w1, _ = medium.motor_step(sim.p, w0, cmd, sim.dt_ctrl_s, scale)
-    # branch 0 (up), 1 (down in air), 2 (down in water)
-    for i, b in ((0, 0), (1, 1), (2, 2)):
-        assert w1[i] == cmd[i] + (w0[i] - cmd[i]) * mc["e1"][b]
+def test_motor_lag_at_partial_immersion_matches(env1):
+    """Frozen with the hubs in the ventilation band (0 < immersion < 1): speeding up, slowing
+    and reversing rotors give the same speeds and thrusts in both paths, tick by tick."""
+    sims = pair(env1, nav_sensors=False)
+    for s in sims:
+        s.reset((0.0, 0.0, -0.03), rotor_speed_radps=40.0)
+        s.freeze()
+    wet = sims[0].rotor_water
+    assert ((wet > 0.05) & (wet < 0.95)).all(), wet
+    for cmd in ([400.0, 10.0, -30.0, 0.0], [5.0, 80.0, 30.0, -60.0]):
+        for _ in range(5):
+            for s in sims:
+                s.set_rotor_command(cmd)
+                s.step(0.01)
+            assert_same(*sims, rtol=1e-12)
 
 
 @pytest.mark.parametrize("control_hz", [100.0, 500.0])

@@ -1,11 +1,12 @@
 """Medium physics against analytic answers, on the real MuJoCo model."""
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 
-from controllers.params import RHO_AIR_KGPM3, RHO_WATER_KGPM3
+from controllers.params import DEFAULT_VEHICLE, RHO_AIR_KGPM3, RHO_WATER_KGPM3
 from sim.generator import generate_scenario
 from sim.medium import terminal_velocity
 from sim.scenario import builtin_names, load_scenario
@@ -57,15 +58,17 @@ def test_hover_at_analytic_rotor_speed_holds_altitude(env1):
 def test_motors_off_in_water_reach_analytic_terminal_velocity(env1):
     sim = make(env1)
     p = sim.p
-    sim.reset((0.0, 0.0, -1.0), rotor_speed_radps=0.0)
+    sim.reset((0.0, 0.0, -0.2), rotor_speed_radps=0.0)
     sim.set_rotor_command([0.0] * 4)
-    sim.step(6.0)
+    sim.step(4.5)  # about 9 heave time constants, stopping short of the floor
     vz = sim.state().velocity_mps[2]
     assert sim.submerged_fraction == 1.0
-    # net buoyancy (+1.5 % of weight) against linear + quadratic heave drag
-    v_t = terminal_velocity(p.water_drag.lin_nspm[2], p.water_drag.quad_ns2pm2[2], p.net_buoyancy_n)
-    assert v_t > 0
-    assert vz == pytest.approx(v_t, rel=0.05)
+    # net buoyancy (trimmed heavy: -18 % of weight) against linear + quadratic heave drag
+    f = p.net_buoyancy_n
+    v_t = math.copysign(terminal_velocity(p.water_drag.lin_nspm[2], p.water_drag.quad_ns2pm2[2], abs(f)), f)
+    assert v_t < 0
+    print(f"terminal heave velocity {vz:.6f} m/s, analytic {v_t:.6f} m/s")
+    assert vz == pytest.approx(v_t, rel=1e-3)
 
 
 def test_half_submerged_hull_feels_half_buoyancy(env1):
@@ -81,14 +84,21 @@ def test_half_submerged_hull_feels_half_buoyancy(env1):
 
 
 def test_floats_at_archimedes_draft(env1):
-    """Motors off at the surface: it settles where buoyancy equals weight."""
-    sim = make(env1)
+    """Motors off at the surface, a vehicle trimmed buoyant (+1.5 %) settles where buoyancy
+    equals weight; the default trim (-18 %) sinks."""
+    buoyant = dataclasses.replace(DEFAULT_VEHICLE, net_buoyancy_fraction=0.015)
+    sim = make(env1, params=buoyant)
     sim.reset((0.0, 0.0, -0.02), rotor_speed_radps=0.0)
     sim.set_rotor_command([0.0] * 4)
-    sim.step(8.0)
+    sim.step(60.0)  # 10.3 kg of heave added mass on a float with no wave damping: slow
     expected = 1.0 / (1.0 + sim.p.net_buoyancy_fraction)
+    print(f"draft fraction {sim.submerged_fraction:.5f}, Archimedes {expected:.5f}")
     assert sim.submerged_fraction == pytest.approx(expected, abs=0.005)
     assert abs(sim.state().velocity_mps[2]) < 1e-3
+    heavy = make(env1)
+    heavy.reset((0.0, 0.0, -0.02), rotor_speed_radps=0.0)
+    heavy.step(2.0)
+    assert heavy.state().position_m[2] < -0.2 and heavy.submerged_fraction == 1.0
 
 
 def test_tilted_hull_is_righted_by_buoyancy(env1):

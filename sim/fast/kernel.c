@@ -2,26 +2,27 @@
  *
  * Each tick does, in the order of Simulator._tick (the numpy reference in sim/medium.py):
  *   [inner-loop controller: the CasADi-generated huauv_ctrl_step, when bound]
- *   rotors: per-medium speed limits, exact asymmetric first-order motor lag with density-scaled
- *           spin-down, thrust = k_f(rho) * mean(w|w|) -> d->ctrl
+ *   rotors: speed limits at each rotor's effective density (its immersion), exact asymmetric
+ *           first-order motor lag with density-scaled spin-down, thrust = k_f(rho) mean(w|w|)
+ *   wrench: buoyancy, implicitly integrated drag and the added-mass (Kirchhoff) correction into
+ *           xfrc_applied (medium.tick_wrench)
  *   mj_step x n_sub through libmujoco
  *   contact flag, freeze hold
- *   medium for the next tick: submersion over the hull grid, buoyancy at the submerged centroid
- *           + cob offset, blended drag and angular damping, OU wind, added mass as armature,
- *           binary per-rotor medium at the hub
+ *   medium for the next tick: submersion over the hull grid, momentum conserved where the added
+ *           mass grows, per-rotor immersion (ventilation curve), OU wind, buoyancy at the
+ *           submerged centroid + cob offset
  *   [record the per-tick truth the navigation sensors need]
  *
- * Constants that numpy computes with its own exp/sqrt (motor lag factors, speed limits, thrust
- * factors, OU factors) are computed in Python with the reference expressions and passed in, so
- * the C arithmetic is the same sequence of IEEE operations wherever numpy's is known. Compiled
- * without -ffast-math and without FP contraction.
+ * The arithmetic follows the numpy reference's order; exp, pow and numpy's BLAS products may
+ * differ from it in the last bit, so the two agree to rounding (the tests hold 1e-9 relative).
+ * Compiled without -ffast-math and without FP contraction.
  */
 #include <math.h>
 #include <string.h>
 
 #include <mujoco/mujoco.h>
 
-#define HUAUV_FAST_ABI 5
+#define HUAUV_FAST_ABI 6
 #define NGRID_MAX 512
 
 /* ---- constants, set once per Simulator (Python: sim.fast.loader.Params) ---- */
@@ -37,13 +38,20 @@ typedef struct {
   double grid[3 * NGRID_MAX]; /* (3, ngrid) row-major, body frame */
   double rotor_pos[12];   /* (3, 4) row-major, body frame */
   double drag[2][4][3];   /* [air, water][lin, quad, ang_lin, ang_quad][axis] */
-  double added_mass[3];
+  double added_mass[3];   /* body axes, fully submerged */
   double added_inertia[3];
-  double lo[2], hi[2];    /* signed speed limits [air, water] */
-  double thrust_k[2];     /* k_f_air * (rho / rho_air) [air, water] */
-  double spin_scale[2];   /* sqrt(rho_air / rho), only for reference */
-  /* motor lag factors per branch: 0 speeding up, 1 slowing in air, 2 slowing in water */
-  double e1[3], k1[3], k2[3], emid[3];
+  double mass;
+  double inertia[3];
+  double gravity;
+  double spin_km[4];      /* -spin_i * km: reaction torque per newton of thrust */
+  double dt_ctrl;
+  double rho_air, rho_water;
+  double kf_air;          /* N/(rad/s)^2 */
+  double w_max_air;
+  double tau_up, tau_down;
+  double reversible;      /* 1: reversed thrust allowed on a rotor at least half wet */
+  double rotor_radius;
+  double vent_a, vent_b, vent_c; /* ventilation curve, sim.medium.rotor_immersion */
 } Params;
 
 /* ---- the simulator's dynamic state (Python: sim.fast.loader.STATE) ---- */
@@ -64,7 +72,8 @@ enum {
   S_FROZEN = 41,      /* flag */
   S_FROZEN_QPOS = 42, /* 7 */
   S_CONTACT = 49,     /* contact seen flag (sticky) */
-  S_SIZE = 50
+  S_BUOY_T = 50,      /* 3: buoyancy moment about the CoM, world */
+  S_SIZE = 53
 };
 
 /* per-tick record for the navigation sensors */
@@ -143,7 +152,7 @@ static int controller_tick(const mjData* d, double* st, CtrlBinding* c) {
   x[6] = qpos[3]; x[7] = qpos[4]; x[8] = qpos[5]; x[9] = qpos[6];
   x[10] = qvel[3]; x[11] = qvel[4]; x[12] = qvel[5];
   x[13] = st[S_FRAC];
-  for (int i = 0; i < 4; i++) x[14 + i] = st[S_ROTOR_WATER + i] > 0.5 ? 1.0 : 0.0;
+  for (int i = 0; i < 4; i++) x[14 + i] = st[S_ROTOR_WATER + i];
   int valid = x[13] >= 0.0;
   for (long long i = 0; i < c->nx; i++)
     if (!(fabs(x[i]) <= c->x_bound[i])) valid = 0;
@@ -171,35 +180,142 @@ static int controller_tick(const mjData* d, double* st, CtrlBinding* c) {
   return 0;
 }
 
-/* Simulator._apply_rotors / medium.motor_step */
+/* Simulator._apply_rotors / medium.motor_step, at each rotor's effective density */
 static void apply_rotors(const Params* P, mjData* d, double* st) {
   for (int i = 0; i < 4; i++) {
-    int wet = st[S_ROTOR_WATER + i] > 0.5; /* rotor_water is exactly 0 or 1 */
-    double lo = P->lo[wet], hi = P->hi[wet];
+    double wet = st[S_ROTOR_WATER + i];
+    double rho = P->rho_air + wet * (P->rho_water - P->rho_air);
+    double scale = sqrt(P->rho_air / rho);
+    double hi = P->w_max_air * scale;
+    double lo = (P->reversible != 0.0 && wet >= 0.5) ? -hi : 0.0;
     double w_cmd = clip(st[S_ROTOR_CMD + i], lo, hi);
     double w0 = clip(st[S_ROTOR_SPEED + i], lo, hi);
     int up = fabs(w_cmd) > fabs(w0);
-    int b = up ? 0 : 1 + wet;
-    double k1 = P->k1[b], k2 = P->k2[b];
+    double tau = up ? P->tau_up : P->tau_down * scale;
+    double e1 = exp(-P->dt_ctrl / tau);
     double a = w0 - w_cmd;
-    double w1 = w_cmd + a * P->e1[b];
+    double w1 = w_cmd + a * e1;
+    double k1 = tau / P->dt_ctrl * (1.0 - e1);
+    double k2 = tau / (2.0 * P->dt_ctrl) * (1.0 - e1 * e1);
     double mean_sq = w_cmd * w_cmd + 2.0 * w_cmd * a * k1 + a * a * k2;
     double signed_sq;
     if (w0 * w_cmd >= 0.0) {
       signed_sq = sign(w_cmd + w0) * mean_sq;
     } else {
-      double mid = w_cmd + a * P->emid[b];
+      double mid = w_cmd + a * exp(-P->dt_ctrl / (2.0 * tau));
       signed_sq = mid * fabs(mid);
     }
     st[S_ROTOR_SPEED + i] = w1;
-    double thrust = P->thrust_k[wet] * signed_sq;
+    double thrust = P->kf_air * (rho / P->rho_air) * signed_sq;
     st[S_THRUST + i] = thrust;
     d->ctrl[i] = thrust;
   }
 }
 
+static inline void cross3(const double* a, const double* b, double* out) {
+  out[0] = a[1] * b[2] - a[2] * b[1];
+  out[1] = a[2] * b[0] - a[0] * b[2];
+  out[2] = a[0] * b[1] - a[1] * b[0];
+}
+
+/* R^T x (world -> body), R row-major */
+static inline void rt_mul(const double* R, const double* x, double* out) {
+  for (int k = 0; k < 3; k++) out[k] = R[k] * x[0] + R[3 + k] * x[1] + R[6 + k] * x[2];
+}
+
+/* R x (body -> world) */
+static inline void r_mul(const double* R, const double* x, double* out) {
+  for (int k = 0; k < 3; k++) out[k] = R[3 * k] * x[0] + R[3 * k + 1] * x[1] + R[3 * k + 2] * x[2];
+}
+
+static inline double theta_div(double h, double D) {
+  double hd = h * D;
+  double t = 1.0 - 1.0 / (hd > 1e-300 ? hd : 1e-300);
+  double theta = t > 0.5 ? t : 0.5;
+  return 1.0 + theta * hd;
+}
+
+/* Simulator._apply_wrench / medium.tick_wrench: buoyancy, implicit drag, added mass (Kirchhoff)
+ * into xfrc_applied for the coming tick */
+static void apply_wrench(const Params* P, mjData* d, const double* st) {
+  const double* R = st + S_ROT;
+  const double frac = st[S_FRAC];
+  const double one_m = 1.0 - frac;
+  const double* vel = d->qvel;
+  const double* om = d->qvel + 3;
+  const double* wind = st + S_WIND;
+  const double* cur = st + S_CURRENT;
+  const double m = P->mass;
+  double rel_a[3], rel_w[3], va[3], vr[3];
+  for (int k = 0; k < 3; k++) {
+    rel_a[k] = vel[k] - wind[k];
+    rel_w[k] = vel[k] - cur[k];
+  }
+  rt_mul(R, rel_a, va);
+  rt_mul(R, rel_w, vr);
+  const double(*A)[3] = P->drag[0];
+  const double(*W)[3] = P->drag[1];
+  double Am[3], Mt[3], Mr[3], fd[3], Df[3], td[3], Dt[3];
+  for (int k = 0; k < 3; k++) {
+    Am[k] = frac * P->added_mass[k];
+    Mt[k] = m + Am[k];
+    Mr[k] = P->inertia[k] + frac * P->added_inertia[k];
+    fd[k] = one_m * -(A[0][k] * va[k] + A[1][k] * fabs(va[k]) * va[k]) +
+            frac * -(W[0][k] * vr[k] + W[1][k] * fabs(vr[k]) * vr[k]);
+    Df[k] = one_m * (A[0][k] + 2.0 * A[1][k] * fabs(va[k])) +
+            frac * (W[0][k] + 2.0 * W[1][k] * fabs(vr[k]));
+    td[k] = one_m * -(A[2][k] * om[k] + A[3][k] * fabs(om[k]) * om[k]) +
+            frac * -(W[2][k] * om[k] + W[3][k] * fabs(om[k]) * om[k]);
+    Dt[k] = one_m * (A[2][k] + 2.0 * A[3][k] * fabs(om[k])) +
+            frac * (W[2][k] + 2.0 * W[3][k] * fabs(om[k]));
+  }
+  const double* T = st + S_THRUST;
+  const double* rp = P->rotor_pos; /* rows x, y, z */
+  double tsum = 0.0, tx = 0.0, ty = 0.0, tz = 0.0;
+  for (int i = 0; i < 4; i++) {
+    tsum += T[i];
+    tx += rp[4 + i] * T[i];
+    ty += rp[i] * T[i];
+    tz += P->spin_km[i] * T[i];
+  }
+  double f_thr[3] = {0.0, 0.0, tsum};
+  double t_thr[3] = {tx, -ty, tz};
+  double g_w[3] = {0.0, 0.0, -m * P->gravity};
+  double gb_w[3], gb[3], tb[3];
+  for (int k = 0; k < 3; k++) gb_w[k] = g_w[k] + st[S_BUOY + k];
+  rt_mul(R, gb_w, gb);
+  rt_mul(R, st + S_BUOY_T, tb);
+  double Avr[3], c1[3], c2[3], ovr[3], Mw[3], c3[3], c4[3];
+  for (int k = 0; k < 3; k++) Avr[k] = Am[k] * vr[k];
+  cross3(om, Avr, c1);
+  cross3(om, vr, ovr);
+  for (int k = 0; k < 3; k++) Mw[k] = Mr[k] * om[k];
+  cross3(om, Mw, c3);
+  cross3(vr, Avr, c4);
+  double alpha[3], omd[3];
+  for (int k = 0; k < 3; k++) {
+    c2[k] = Am[k] * ovr[k];
+    double G = gb[k] + f_thr[k] - (c1[k] - c2[k]);
+    double H = tb[k] + t_thr[k] - c3[k] - c4[k];
+    alpha[k] = (G + fd[k]) / (Mt[k] * theta_div(P->dt_ctrl / Mt[k], Df[k]));
+    omd[k] = (H + td[k]) / (Mr[k] * theta_div(P->dt_ctrl / Mr[k], Dt[k]));
+  }
+  double aw[3], fthr_w[3], Jw[3], cj[3], tq[3], tq_w[3];
+  r_mul(R, alpha, aw);
+  r_mul(R, f_thr, fthr_w);
+  for (int k = 0; k < 3; k++) Jw[k] = P->inertia[k] * om[k];
+  cross3(om, Jw, cj);
+  for (int k = 0; k < 3; k++) tq[k] = P->inertia[k] * omd[k] + cj[k] - t_thr[k];
+  r_mul(R, tq, tq_w);
+  double* xf = d->xfrc_applied + 6 * P->body_id;
+  for (int k = 0; k < 3; k++) {
+    xf[k] = m * aw[k] - g_w[k] - fthr_w[k];
+    xf[3 + k] = tq_w[k];
+  }
+}
+
 /* Simulator._update_medium */
-static void update_medium(const Params* P, const mjModel* m, mjData* d, double* st,
+static void update_medium(const Params* P, mjData* d, double* st,
                           const double* wind_normal) {
   const double* pos = d->qpos;
   double* R = st + S_ROT;
@@ -237,13 +353,42 @@ static void update_medium(const Params* P, const mjModel* m, mjData* d, double* 
     cy = pos[1] + sy / total;
     cz = pos[2] + sz / total;
   }
+  /* momentum of body and entrained water conserved where the added mass grows
+   * (medium.entry_velocity) */
+  double frac_old = st[S_FRAC];
+  if (frac > frac_old) {
+    const double* cur = st + S_CURRENT;
+    double rel[3], vr[3], vw[3];
+    for (int k = 0; k < 3; k++) rel[k] = d->qvel[k] - cur[k];
+    rt_mul(R, rel, vr);
+    for (int k = 0; k < 3; k++) {
+      double A = P->added_mass[k];
+      vr[k] = vr[k] * ((P->mass + frac_old * A) / (P->mass + frac * A));
+    }
+    r_mul(R, vr, vw);
+    for (int k = 0; k < 3; k++) {
+      double J = P->inertia[k], Ja = P->added_inertia[k];
+      d->qvel[k] = cur[k] + vw[k];
+      d->qvel[3 + k] = d->qvel[3 + k] * ((J + frac_old * Ja) / (J + frac * Ja));
+    }
+  }
   st[S_FRAC] = frac;
 
-  /* binary per-rotor medium at the hub */
+  /* per-rotor immersion: the ventilation curve at each hub's depth */
   for (int i = 0; i < 4; i++) {
     double hz = pos[2] + (R[6] * P->rotor_pos[i] + R[7] * P->rotor_pos[4 + i] +
                           R[8] * P->rotor_pos[8 + i]);
-    st[S_ROTOR_WATER + i] = hz < P->water_z ? 1.0 : 0.0;
+    double x = (P->water_z - hz) / P->rotor_radius;
+    double base = 1.0 - P->vent_b * x;
+    base = base > 0.0 ? base : 0.0;
+    double wet_new = clip(1.0 - P->vent_a * pow(base, P->vent_c), 0.0, 1.0);
+    double wet_old = st[S_ROTOR_WATER + i];
+    if (wet_new != wet_old) { /* medium.immersed_rotor_speed */
+      double rho_old = P->rho_air + wet_old * (P->rho_water - P->rho_air);
+      double rho_new = P->rho_air + wet_new * (P->rho_water - P->rho_air);
+      st[S_ROTOR_SPEED + i] = st[S_ROTOR_SPEED + i] * sqrt(rho_old / rho_new);
+    }
+    st[S_ROTOR_WATER + i] = wet_new;
   }
 
   /* wind: the OU state steps when on; when off it blows as it is, unstepped */
@@ -270,45 +415,7 @@ static void update_medium(const Params* P, const mjModel* m, mjData* d, double* 
   st[S_BUOY + 0] = 0.0;
   st[S_BUOY + 1] = 0.0;
   st[S_BUOY + 2] = fb;
-
-  /* drag (body frame), blended */
-  const double* vel = d->qvel;
-  const double* om = d->qvel + 3;
-  const double* cur = st + S_CURRENT;
-  double va[3], vw[3], rel_a[3], rel_w[3];
-  for (int k = 0; k < 3; k++) {
-    rel_a[k] = vel[k] - wind[k];
-    rel_w[k] = vel[k] - cur[k];
-  }
-  for (int k = 0; k < 3; k++) {
-    va[k] = R[k] * rel_a[0] + R[3 + k] * rel_a[1] + R[6 + k] * rel_a[2];
-    vw[k] = R[k] * rel_w[0] + R[3 + k] * rel_w[1] + R[6 + k] * rel_w[2];
-  }
-  double fbody[3], tbody[3];
-  const double one_m = 1.0 - frac;
-  for (int k = 0; k < 3; k++) {
-    const double(*A)[3] = P->drag[0];
-    const double(*W)[3] = P->drag[1];
-    double fa = -(A[0][k] * va[k] + A[1][k] * fabs(va[k]) * va[k]);
-    double fw = -(W[0][k] * vw[k] + W[1][k] * fabs(vw[k]) * vw[k]);
-    double ta = -(A[2][k] * om[k] + A[3][k] * fabs(om[k]) * om[k]);
-    double tw = -(W[2][k] * om[k] + W[3][k] * fabs(om[k]) * om[k]);
-    fbody[k] = one_m * fa + frac * fw;
-    tbody[k] = one_m * ta + frac * tw;
-  }
-  double* xf = d->xfrc_applied + 6 * P->body_id;
-  for (int k = 0; k < 3; k++) {
-    double fd = R[3 * k] * fbody[0] + R[3 * k + 1] * fbody[1] + R[3 * k + 2] * fbody[2];
-    double td = R[3 * k] * tbody[0] + R[3 * k + 1] * tbody[1] + R[3 * k + 2] * tbody[2];
-    xf[k] = (k == 2 ? fb : 0.0) + fd;
-    xf[3 + k] = tb[k] + td;
-  }
-
-  /* added mass and inertia as armature of the free joint */
-  for (int k = 0; k < 3; k++) {
-    m->dof_armature[k] = frac * P->added_mass[k];
-    m->dof_armature[3 + k] = frac * P->added_inertia[k];
-  }
+  for (int k = 0; k < 3; k++) st[S_BUOY_T + k] = tb[k];
 }
 
 static int run_ticks(mjModel* m, mjData* d, const Params* P, double* st, CtrlBinding* ctrl,
@@ -335,6 +442,7 @@ static int run_ticks(mjModel* m, mjData* d, const Params* P, double* st, CtrlBin
   for (int t = 0; t < nticks; t++) {
     if (ctrl && controller_tick(d, st, ctrl)) return t;
     apply_rotors(P, d, st);
+    apply_wrench(P, d, st);
     /* the IMU reports the mean acceleration over its sample (as a MEMS IMU's anti-alias filter
      * averages), i.e. the velocity change over the tick, not the last sub-step's qacc */
     double v0[3] = {d->qvel[0], d->qvel[1], d->qvel[2]};
@@ -348,7 +456,7 @@ static int run_ticks(mjModel* m, mjData* d, const Params* P, double* st, CtrlBin
       }
       mj_kinematics(m, d);
     }
-    update_medium(P, m, d, st, wind_normals ? wind_normals + 3 * t : NULL);
+    update_medium(P, d, st, wind_normals ? wind_normals + 3 * t : NULL);
     if (rec) {
       double* r = rec + R_SIZE * t;
       r[R_TIME] = d->time;

@@ -19,10 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
-from controllers.params import RHO_AIR_KGPM3
+from controllers.params import GRAVITY_MPS2, RHO_AIR_KGPM3, RHO_WATER_KGPM3
 from sim import medium
 
-ABI = 5
+ABI = 6
 NGRID_MAX = 512
 _DP = ctypes.POINTER(ctypes.c_double)
 
@@ -44,8 +44,9 @@ STATE = {
     "frozen": 41,
     "frozen_qpos": slice(42, 49),
     "contact": 49,
+    "buoyancy_torque": slice(50, 53),
 }
-STATE_SIZE = 50
+STATE_SIZE = 53
 # Per-tick record for the navigation sensors; R_* in kernel.c.
 REC = {"time": 0, "qpos": slice(1, 8), "rot": slice(8, 17), "omega": slice(17, 20), "acc": slice(20, 23)}
 REC_SIZE = 23
@@ -70,14 +71,22 @@ class Params(ctypes.Structure):
         ("drag", ctypes.c_double * 24),
         ("added_mass", ctypes.c_double * 3),
         ("added_inertia", ctypes.c_double * 3),
-        ("lo", ctypes.c_double * 2),
-        ("hi", ctypes.c_double * 2),
-        ("thrust_k", ctypes.c_double * 2),
-        ("spin_scale", ctypes.c_double * 2),
-        ("e1", ctypes.c_double * 3),
-        ("k1", ctypes.c_double * 3),
-        ("k2", ctypes.c_double * 3),
-        ("emid", ctypes.c_double * 3),
+        ("mass", ctypes.c_double),
+        ("inertia", ctypes.c_double * 3),
+        ("gravity", ctypes.c_double),
+        ("spin_km", ctypes.c_double * 4),
+        ("dt_ctrl", ctypes.c_double),
+        ("rho_air", ctypes.c_double),
+        ("rho_water", ctypes.c_double),
+        ("kf_air", ctypes.c_double),
+        ("w_max_air", ctypes.c_double),
+        ("tau_up", ctypes.c_double),
+        ("tau_down", ctypes.c_double),
+        ("reversible", ctypes.c_double),
+        ("rotor_radius", ctypes.c_double),
+        ("vent_a", ctypes.c_double),
+        ("vent_b", ctypes.c_double),
+        ("vent_c", ctypes.c_double),
     ]
 
 
@@ -185,26 +194,6 @@ def _open() -> ctypes.CDLL:
     return lib
 
 
-def motor_constants(p, dt_s: float) -> dict[str, np.ndarray]:
-    """Per-medium speed limits and thrust factors and per-branch motor lag factors, by the
-    reference's own numpy expressions (sim.medium and Simulator._apply_rotors)."""
-    wet = np.array([0.0, 1.0])
-    rho = medium.rotor_density(wet)
-    lo, hi = medium.rotor_speed_limits(p, rho)
-    scale = np.sqrt(RHO_AIR_KGPM3 / rho)
-    thrust_k = p.thrust_coeff_air_nps2 * (rho / RHO_AIR_KGPM3)
-    # motor_step's tau for (speeding up, slowing in air, slowing in water), as a 4-vector so
-    # numpy takes the same vector path as the reference's 4 rotors.
-    tau = np.where(np.array([True, False, False, True]), p.motor_tau_up_s,
-                   p.motor_tau_down_s * np.array([scale[0], scale[0], scale[1], scale[0]]))
-    e1 = np.exp(-dt_s / tau)
-    k1 = tau / dt_s * (1.0 - e1)
-    k2 = tau / (2.0 * dt_s) * (1.0 - e1 * e1)
-    emid = np.exp(-dt_s / (2.0 * tau))
-    return {"lo": lo, "hi": hi, "thrust_k": thrust_k, "scale": scale,
-            "e1": e1[:3], "k1": k1[:3], "k2": k2[:3], "emid": emid[:3]}
-
-
 class FastKernel:
     """The kernel bound to one Simulator's model, data and constants."""
 
@@ -236,11 +225,18 @@ class FastKernel:
         P.drag[:] = drag
         P.added_mass[:] = [float(v) for v in p.added_mass_kg]
         P.added_inertia[:] = [float(v) for v in p.added_inertia_kgm2]
-        mc = motor_constants(p, sim.dt_ctrl_s)
-        for name, key in (("lo", "lo"), ("hi", "hi"), ("thrust_k", "thrust_k"),
-                          ("spin_scale", "scale"), ("e1", "e1"), ("k1", "k1"), ("k2", "k2"),
-                          ("emid", "emid")):
-            getattr(P, name)[:] = [float(v) for v in mc[key]]
+        P.mass = float(p.mass_kg)
+        P.inertia[:] = [float(v) for v in p.inertia_kgm2]
+        P.gravity = GRAVITY_MPS2
+        P.spin_km[:] = [float(-s * p.moment_constant_m) for s in p.rotor_spin]
+        P.dt_ctrl = float(sim.dt_ctrl_s)
+        P.rho_air, P.rho_water = RHO_AIR_KGPM3, RHO_WATER_KGPM3
+        P.kf_air = float(p.thrust_coeff_air_nps2)
+        P.w_max_air = float(p.max_rotor_speed_air_radps)
+        P.tau_up, P.tau_down = float(p.motor_tau_up_s), float(p.motor_tau_down_s)
+        P.reversible = 1.0 if p.reversible_in_water else 0.0
+        P.rotor_radius = float(p.rotor_radius_m)
+        P.vent_a, P.vent_b, P.vent_c = medium.VENT_A, medium.VENT_B, medium.VENT_C
         self.params = P
         self._pp = ctypes.pointer(P)
         self.state = np.zeros(STATE_SIZE)
