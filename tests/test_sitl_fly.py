@@ -76,22 +76,46 @@ def test_fly_mission_env1_air_water_reaches_target_and_matches_in_process(tmp_pa
 
 
 def test_fly_ctrl_c_leaves_the_vehicle_holding(tmp_path):
-    sitl = Sitl(speedup="4")
+    """SIGINT timed on the navigator's own progress output (vehicle time >= 2 s of the mission,
+    so it is flying, in the air), after checking the process still runs: no race with a
+    monitor link's backlog or with a mission that has already ended."""
+    import re
+    import threading
+
+    sitl = Sitl(speedup="4", lockstep=False)
     try:
         proc = subprocess.Popen([sys.executable, "-m", "huauv_stack.cli", "fly", "--mavlink",
                                  f"udpout:127.0.0.1:{sitl.port}", "--policy", "bba", "--scenario", "env1", "--task",
                                  "air-water", "--tlog", str(tmp_path / "f.tlog")],
                                 cwd=ROOT, stderr=subprocess.PIPE, text=True)
-        v = sitl.v
-        v.wait_for(lambda: v.armed and v.custom_mode == 4, 60.0, "the navigator to arm in GUIDED")
-        t_armed = v.vehicle_time_s
-        sitl.wait_vehicle_time(t_armed + 3.0)
+        lines: list[str] = []
+        flying = threading.Event()
+
+        def read():
+            for line in proc.stderr:
+                lines.append(line)
+                m = re.match(r"step\s+\d+\s+t\s+([\d.]+) s", line)
+                if m and float(m.group(1)) >= 2.0:
+                    flying.set()
+
+        reader = threading.Thread(target=read, daemon=True)
+        reader.start()
+        assert flying.wait(120.0), "".join(lines)[-2000:]
+        assert proc.poll() is None, "the mission ended before the signal: " + "".join(lines)[-2000:]
         proc.send_signal(signal.SIGINT)
-        err = proc.communicate(timeout=30)[1]
+        proc.wait(30)
+        reader.join(10)
+        err = "".join(lines)
         assert proc.returncode == 130, err[-2000:]
         assert "interrupted" in err and "Traceback" not in err
-        v.wait_for(lambda: v.custom_mode == 5, 10.0, "LOITER after Ctrl-C")
-        assert v.armed  # in the air: the disarm was refused, it holds
+        v = sitl.v
+        # the monitor link was not read during the mission: its backlog is old. The ACK of a
+        # request comes after all of it, and the HEARTBEAT that follows the ACK is of now.
+        assert v.request_message(0) == 0
+        v.heartbeat = None
+        v.wait_heartbeat(10.0)
+        assert v.custom_mode == 5, "not LOITER after Ctrl-C"
+        assert v.armed, v.position_enu_m()  # in the air: the disarm was refused, it holds
         t = v.vehicle_time_s
         sitl.wait_vehicle_time(t + 4.0)
         hold = np.array([p for p in sitl.pos if t + 2.0 <= p[0] <= t + 4.0])
