@@ -270,11 +270,16 @@ def _draw_pair(rng: np.random.Generator, tank: Tank) -> tuple[tuple[float, float
     hmax = min(HORIZONTAL_DISTANCE_M[1], longest * 0.9)
     for _ in range(200):
         h = _u(rng, HORIZONTAL_DISTANCE_M[0], hmax)
-        a = np.array([_u(rng, -hx, hx), _u(rng, -hy, hy)])
         ang = _u(rng, -math.pi, math.pi)
-        w = a + h * np.array([math.cos(ang), math.sin(ang)])
-        if abs(w[0]) <= hx and abs(w[1]) <= hy:
-            return ((float(a[0]), float(a[1]), _air_z(rng, tank)), (float(w[0]), float(w[1]), _water_z(rng, tank)))
+        v = h * np.array([math.cos(ang), math.sin(ang)])
+        # the air point uniform over where it can be with the water point v away, inside
+        lo = np.array([-hx, -hy]) + np.maximum(0.0, -v)
+        hi = np.array([hx, hy]) - np.maximum(0.0, v)
+        if np.any(lo > hi):
+            continue
+        a = np.array([_u(rng, lo[0], hi[0]), _u(rng, lo[1], hi[1])])
+        w = a + v
+        return ((float(a[0]), float(a[1]), _air_z(rng, tank)), (float(w[0]), float(w[1]), _water_z(rng, tank)))
     # a small tank: corner to corner
     return ((-hx, -hy, _air_z(rng, tank)), (hx, hy, _water_z(rng, tank)))
 
@@ -433,8 +438,8 @@ def _clip_segment(s: np.ndarray, e: np.ndarray, tank: Tank) -> tuple[np.ndarray,
     return s + lo * d, s + hi * d
 
 
-_ACROSS_AIR = {"wall": 0.25, "half_wall": 0.25, "narrow_gap": 0.15, "pile_field": 0.15, "pipe_air": 0.20}
-_ACROSS_WATER = {"wall": 0.20, "underwater_wall": 0.30, "narrow_gap": 0.10, "pile_field": 0.15, "pipe_water": 0.25}
+_ACROSS_AIR = {"wall": 0.30, "half_wall": 0.25, "narrow_gap": 0.15, "pile_field": 0.15, "pipe_air": 0.15}
+_ACROSS_WATER = {"wall": 0.25, "underwater_wall": 0.30, "narrow_gap": 0.10, "pile_field": 0.15, "pipe_water": 0.20}
 _CLUTTER = {"riser": 0.2, "pipe_air": 0.15, "pipe_water": 0.15, "floating": 0.15, "wall": 0.1,
             "underwater_wall": 0.1, "pile_field": 0.1, "half_wall": 0.05}
 
@@ -476,13 +481,13 @@ def generate(seed: int) -> Generated:
         features.append(Feature(kind, role, len(ok)))
         return True
 
-    # across each task's straight line: 0 (15 %), 1 (55 %) or 2 (30 %) features, plus a
+    # across each task's straight line: 0 (10 %), 1 (50 %) or 2 (40 %) features, plus a
     # floating structure where the line crosses the surface (30 %)
     for tname in TASKS:
         t = tasks[tname]
         s, e = np.asarray(t.start), np.asarray(t.target)
         heading = math.atan2(e[1] - s[1], e[0] - s[0])
-        n_across = int(rng.choice(3, p=[0.15, 0.55, 0.30]))
+        n_across = int(rng.choice(3, p=[0.10, 0.50, 0.40]))
         for _ in range(n_across):
             for _try in range(12):
                 f = _u(rng, 0.2, 0.8)
