@@ -1,5 +1,6 @@
-"""The simulated vehicle as a MAVLink autopilot (docs/mavlink.md): autopilot.py (the loop, the
-commands, the GUIDED adapter), streams.py, lockstep.py, sensors.py, battery.py."""
+"""The simulated vehicle as a MAVLink autopilot (docs/mavlink.md): autopilot.py (the scheduler),
+commands.py, params.py (the PARAM protocol), guided.py (the GUIDED adapter), streams.py, lockstep.py,
+health.py, sensors.py, battery.py."""
 
 from firmware_bridge.sitl.autopilot import SitlAutopilot, SitlConfig, SitlStats
 from firmware_bridge.sitl.lockstep import LOCKSTEP_COMMAND

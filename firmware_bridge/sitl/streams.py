@@ -17,8 +17,27 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from controllers.beams import N_RANGES
 from controllers.rotation import yaw_of_quat
 from firmware_bridge import frames, telemetry
+from firmware_bridge.sitl import health
 
 M = mavlink
+# AUTOPILOT_VERSION capabilities: PARAM_FLOAT | COMMAND_INT | SET_POSITION_TARGET_LOCAL_NED | MAVLINK2
+CAPABILITIES = (M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+                | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2)
+
+
+def ticks_of_hz(hz: float, dt_s: float) -> int:
+    """A rate as an interval in control ticks (0: off)."""
+    if hz <= 0:
+        return 0
+    return max(1, int(round(1.0 / (hz * dt_s))))
+
+
+def ticks_of_us(interval_us: float, dt_s: float) -> int:
+    return max(1, int(round(interval_us * 1e-6 / dt_s)))
+
+
+def _sat16(n: int) -> int:
+    return int(min(max(n, 0), 65535))
 
 
 @dataclass(frozen=True)
@@ -30,11 +49,22 @@ class Stream:
 
 
 def _heartbeat(ap, forced):
-    ap.mav.send(ap.heartbeat_msg())
+    base = (M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | M.MAV_MODE_FLAG_STABILIZE_ENABLED
+            | M.MAV_MODE_FLAG_GUIDED_ENABLED)
+    if ap.armed:
+        base |= M.MAV_MODE_FLAG_SAFETY_ARMED
+    status = M.MAV_STATE_CRITICAL if ap.failsafe else M.MAV_STATE_ACTIVE if ap.armed else M.MAV_STATE_STANDBY
+    ap.mav.heartbeat_send(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_ARDUPILOTMEGA, base, ap.custom_mode, status, 3)
 
 
 def _sys_status(ap, forced):
-    ap.mav.send(ap.sys_status_msg())
+    ls, s, b = ap.link.stats, ap.stats, ap.battery
+    drop = int(10000 * ls.bad_datagrams / ls.datagrams) if ls.datagrams else 0
+    ap.mav.sys_status_send(health.SENSORS, health.SENSORS, health.health_bits(ap.health()), 0,
+                           _sat16(round(b.voltage_v * 1e3)), int(round(b.current_a * 100)),
+                           int(round(100 * b.remaining)), _sat16(drop), _sat16(ls.bad_datagrams),
+                           _sat16(ls.bad_frames), _sat16(s.rejected), _sat16(s.handler_errors), _sat16(s.failsafes),
+                           0, 0, 0)
 
 
 def _battery_status(ap, forced):
@@ -144,9 +174,23 @@ def _distance_sensor(ap, forced):
     ap.mav.send(telemetry.distance_sensor(ap.mav, ap.t, r, kind, az))
 
 
+def send_position_target(ap) -> None:
+    """POSITION_TARGET_LOCAL_NED: the setpoint in force (NED velocity, yaw or yaw rate)."""
+    sp = ap.setpoint
+    v = frames.enu_to_ned(sp.velocity_mps)
+    mask = 0x0DC7
+    yaw = yaw_rate = 0.0
+    if not math.isnan(sp.yaw_rad):
+        mask, yaw = 0x09C7, frames.yaw_enu_to_ned(sp.yaw_rad)
+    elif not math.isnan(sp.yaw_rate_radps):
+        mask, yaw_rate = 0x05C7, -sp.yaw_rate_radps
+    ap.mav.position_target_local_ned_send(telemetry.msec(ap.t), M.MAV_FRAME_LOCAL_NED, mask, 0.0, 0.0, 0.0,
+                                          float(v[0]), float(v[1]), float(v[2]), 0.0, 0.0, 0.0, yaw, yaw_rate)
+
+
 def _position_target(ap, forced):
     if ap.armed:
-        ap.send_position_target()
+        send_position_target(ap)
 
 
 def _gps_global_origin(ap, forced):
@@ -187,6 +231,27 @@ STREAMS: tuple[Stream, ...] = (
 BY_ID: dict[int, Stream] = {s.id: s for s in STREAMS}
 DEFAULT_RATES_HZ: dict[int, float] = {s.id: s.rate_hz for s in STREAMS}
 STREAM_NAMES: dict[int, str] = {s.id: s.name for s in STREAMS}
+
+
+def send_due(ap) -> None:
+    """The streams due at this tick (the chunking lands on every due tick), in table order."""
+    n = ap.stats.ticks
+    for s in STREAMS:
+        k = ap.intervals.get(s.id, 0)
+        if k and n % k == 0:
+            s.encode(ap, False)
+            ap.sent_at[s.id] = n
+
+
+def send_stream(ap, mid: int, forced: bool = False) -> None:
+    BY_ID[mid].encode(ap, forced)
+
+
+def send_autopilot_version(ap) -> None:
+    ap.mav.autopilot_version_send(CAPABILITIES, (0 << 24) | (1 << 16), 0, 0, 0, [0] * 8, [0] * 8, [0] * 8,
+                                  0, 0, ap.cfg.sysid, [0] * 18)
+
+
 # what a companion waiting at a lockstep boundary needs of that instant (LOCAL_POSITION_NED last)
 LOCKSTEP_SNAPSHOT = (M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_OBSTACLE_DISTANCE,
                      M.MAVLINK_MSG_ID_DISTANCE_SENSOR, M.MAVLINK_MSG_ID_LOCAL_POSITION_NED)
