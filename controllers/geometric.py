@@ -209,10 +209,14 @@ class GeometricController:
     def yaw_reference_rad(self) -> float:
         return float(self._mem[_MEM["yaw_ref"].start])
 
-    def yaw_change_setpoint(self, velocity_mps, yaw_change_rad: float) -> VelocitySetpoint:
+    def yaw_change_setpoint(
+        self, velocity_mps, yaw_change_rad: float, current_yaw_rad: float = float("nan")
+    ) -> VelocitySetpoint:
         """A setpoint whose absolute yaw is the current yaw reference plus a change (the
-        navigation action's yaw change), to be reused until the next navigation step."""
-        base = self.yaw_reference_rad if not self._need_reset else float("nan")
+        navigation action's yaw change), to be reused until the next navigation step. The
+        reference carries an unfinished turn over to the next step; before the first update
+        (no reference yet) the change is added to current_yaw_rad (NaN: hold)."""
+        base = self.yaw_reference_rad if not self._need_reset else float(current_yaw_rad)
         yaw = math.remainder(base + float(yaw_change_rad), math.tau)
         return VelocitySetpoint(np.asarray(velocity_mps, dtype=float), yaw_rad=yaw)
 

@@ -13,6 +13,7 @@ underwater; the calm surface gives no backscatter at the sonar's grazing angles.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import mujoco
@@ -70,6 +71,20 @@ class _RayBuffers:
         )
 
 
+# The sonar head sits on a tilt unit that keeps it level (roll and pitch stabilised from the
+# autopilot's attitude, as ROV sonar heads on pan-tilt units are): its beams fan out in the
+# horizontal plane of the vehicle's heading whatever the lean, so while the trimmed-heavy
+# vehicle leans up to 25 deg to swim (controllers.params) the 20 ranges still look ahead.
+SONAR_LEVELLED = True
+
+
+def level_rotation(rot: np.ndarray) -> np.ndarray:
+    """The heading-only rotation Rz(yaw) of a body->world rotation (ZYX yaw, atan2(R10, R00))."""
+    yaw = math.atan2(float(rot[1, 0]), float(rot[0, 0]))
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
 class RangeSensors:
     """LIDAR and sonar on one vehicle body. Reuses ray buffers: no allocation per scan
     beyond the outputs."""
@@ -88,9 +103,12 @@ class RangeSensors:
         self._sonar_obs = _RayBuffers.make(_sonar_dirs(N_RANGES))
 
     # -- ray casting ---------------------------------------------------------------------
-    def _cast(self, d: mujoco.MjData, site: int, buf: _RayBuffers, cutoff: float, normals: bool):
+    def _cast(self, d: mujoco.MjData, site: int, buf: _RayBuffers, cutoff: float, normals: bool,
+              levelled: bool = False):
         origin = d.site_xpos[site]
         rot = d.site_xmat[site].reshape(3, 3)
+        if levelled:
+            rot = level_rotation(rot)
         buf.vec[:] = (buf.dirs_body @ rot.T).ravel()
         mujoco.mj_multiRay(
             self.m, d, origin, buf.vec, RAY_GROUPS, 1, self.body_id, buf.geomid, buf.dist,
@@ -125,7 +143,7 @@ class RangeSensors:
         With image=True also returns the (beams, 1000) intensity image."""
         buf = self._sonar_full if full else self._sonar_obs
         max_r = self.noise.sonar_max_range_m
-        origin, vec, r = self._cast(d, self.sonar_site, buf, max_r, True)
+        origin, vec, r = self._cast(d, self.sonar_site, buf, max_r, True, SONAR_LEVELLED)
         nb = len(r) // SONAR_ELEV_RAYS
         if origin[2] >= self.water_z:
             out = np.full(nb, np.nan)

@@ -23,7 +23,6 @@ import numpy as np
 
 from controllers.geometric import GeometricController
 from controllers.rotation import yaw_of_quat
-from controllers.types import VelocitySetpoint
 from huauv_stack.companion import observation as ob
 from huauv_stack.companion.bba import NavContext
 from huauv_stack.learn.localization import make_localizer, needs_nav_sensors
@@ -181,7 +180,9 @@ class NavEnv(gym.Env):
         cmd = ob.scale_action(a)
         sim = self.sim
         yaw = yaw_of_quat(sim.d.qpos[3:7])
-        sp = VelocitySetpoint(velocity_mps=cmd.world_velocity(yaw), yaw_rad=yaw + cmd.yaw_change_rad)
+        # The yaw change is added to the controller's yaw reference, not to the measured yaw:
+        # a turn not finished in the last step is carried on, not dropped.
+        sp = self.controller.yaw_change_setpoint(cmd.world_velocity(yaw), cmd.yaw_change_rad, yaw)
         # A ControllerHook lets the sim's C kernel run the controller's generated C per tick.
         sim.set_controller(ControllerHook(self.controller, sp, sim.dt_ctrl_s))
         sim.contact_seen = False

@@ -484,6 +484,8 @@ typedef struct {
   int nray;          /* LIDAR: beams; sonar: beams * elev_rays */
   int elev_rays;     /* sonar rays per beam */
   int nbins;
+  int levelled;      /* 1: the rays turn with the heading only (sensors.level_rotation) */
+  int pad_;
   double cutoff;     /* the sensor's max range */
   double obs_max;    /* reduce_to_obs: no return reads this */
   double water_z;
@@ -504,6 +506,15 @@ int huauv_fast_obs_ranges(const mjModel* m, mjData* d, const RayParams* R, const
   const int n = R->nray;
   const double* origin = d->site_xpos + 3 * R->site;
   const double* rot = d->site_xmat + 9 * R->site;
+  double lev[9];
+  if (R->levelled) {
+    double yaw = atan2(rot[3], rot[0]);
+    double c = cos(yaw), s = sin(yaw);
+    lev[0] = c; lev[1] = -s; lev[2] = 0.0;
+    lev[3] = s; lev[4] = c; lev[5] = 0.0;
+    lev[6] = 0.0; lev[7] = 0.0; lev[8] = 1.0;
+    rot = lev;
+  }
   double vec[3 * MAXRAY], dist[MAXRAY], nrm[3 * MAXRAY];
   int geomid[MAXRAY];
   for (int i = 0; i < n; i++) {

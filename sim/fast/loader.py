@@ -101,6 +101,8 @@ class RayParams(ctypes.Structure):
         ("nray", ctypes.c_int),
         ("elev_rays", ctypes.c_int),
         ("nbins", ctypes.c_int),
+        ("levelled", ctypes.c_int),
+        ("pad_", ctypes.c_int),
         ("cutoff", ctypes.c_double),
         ("obs_max", ctypes.c_double),
         ("water_z", ctypes.c_double),
@@ -296,6 +298,7 @@ class ObsRanges:
             P.nray = len(dirs)
             P.elev_rays = sn.SONAR_ELEV_RAYS
             P.nbins = sn.SONAR_BINS
+            P.levelled = 1 if (kind == "sonar" and sn.SONAR_LEVELLED) else 0
             P.cutoff = float(cutoff)
             P.obs_max = self.obs_max
             P.water_z = self._water_z
