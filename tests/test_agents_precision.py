@@ -89,15 +89,17 @@ def test_bf16_critic_matches_float32_after_5000_steps(arch):
         assert err16 < err32 + 0.02  # and fits the targets as well (Adam's last steps move either by a few %)
 
 
-def test_auto_precision_resolves_by_architecture():
+def test_auto_precision_resolves_by_architecture_and_size():
     expect_bf16 = "bf16" if cpu_has_bf16_matmul() else "float32"
-    assert resolve_precision("auto", "mlp", "mlp") == expect_bf16
-    assert resolve_precision("auto", "lstm", "recurrent") == expect_bf16
-    assert resolve_precision("auto", "lstm", "single") == "float32"
-    assert resolve_precision("float32", "mlp", "mlp") == "float32"
-    assert make_agent("td3-lstm", 26, 3, max_steps=100).precision == expect_bf16
-    single = algo_module("sac-lstm").Config(mode="single")
-    assert make_agent("sac-lstm", 26, 3, single, max_steps=100).precision == "float32"
+    for algo in ("td3-lstm", "sac-lstm", "ddpg-mlp", "sac-mlp"):  # the paper's sizes
+        assert make_agent(algo, 26, 3, max_steps=100).precision == expect_bf16
+        assert make_agent(algo, 26, 3, algo_module(algo).Config(precision="float32"), max_steps=100).precision \
+            == "float32"
+    td3, ddpg = algo_module("td3-lstm").Config, algo_module("ddpg-mlp").Config
+    assert resolve_precision(td3(mode="single"), "lstm") == "float32"
+    assert resolve_precision(td3(lstm_hidden=32, hidden=(64,)), "lstm") == "float32"  # the tiny reach tests'
+    assert resolve_precision(ddpg(actor_hidden=(64, 64), critic_hidden=(64, 64)), "mlp") == "float32"
+    assert resolve_precision(td3(mode="single", precision="bf16"), "lstm") == "bf16"  # asked for, given
 
 
 def test_bad_precision_is_one_line_error():

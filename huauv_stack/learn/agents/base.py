@@ -28,19 +28,35 @@ def cpu_has_bf16_matmul() -> bool:
     return bool((amx is not None and amx()) or (avx is not None and avx()))
 
 
-def resolve_precision(precision: str, arch: str, mode: str) -> str:
-    """The training precision that `precision` stands for (docs/performance.md, training).
-
-    "auto" is bf16 where it was measured to pay on this kind of CPU and float32 elsewhere: bf16
-    for the MLP agents' 512-512 layers and the recurrent LSTM (mkldnn's LSTM over the window),
-    float32 for the single-step LSTM (its matrices are too small to win back the casts)."""
+def check_precision(precision: str) -> None:
     if precision not in PRECISIONS:
         raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}")
+
+
+BF16_MIN_WIDTH = 512  # "auto" takes bf16 from this many outputs in the widest matrix on
+
+
+def resolve_precision(cfg, arch: str) -> str:
+    """The training precision that cfg.precision stands for (docs/performance.md, training).
+
+    "auto" is bf16 where it was measured to pay on this kind of CPU and float32 elsewhere: bf16
+    for the paper-sized MLP agents (512-512: 1.5-1.6x) and recurrent LSTM agents (mkldnn's LSTM
+    over the window, 512 gate rows: 1.2-1.3x); float32 for the single-step LSTM (0.8x: its
+    matrices are too small to win back the casts) and for small networks (the tiny reach tests'
+    32-unit LSTM and 64-64 MLPs: 0.6-0.85x), and on a CPU without native bf16 matmuls."""
+    precision = getattr(cfg, "precision", "float32")
+    check_precision(precision)
     if precision != "auto":
         return precision
     if not cpu_has_bf16_matmul():
         return "float32"
-    return "float32" if arch == "lstm" and mode == "single" else "bf16"
+    if arch == "lstm":
+        if cfg.mode == "single":
+            return "float32"
+        width = max(4 * cfg.lstm_hidden, *cfg.hidden)
+    else:
+        width = max(*cfg.actor_hidden, *cfg.critic_hidden)
+    return "bf16" if width >= BF16_MIN_WIDTH else "float32"
 
 
 def adam(params, lr: float) -> torch.optim.Optimizer:
@@ -83,8 +99,7 @@ class OffPolicyAgent:
         self.demo = None  # labelled buffer (act = the demonstrator's action), see agents.imitation
         self.bc_weight, self.q_weight = 0.0, 1.0
         self.bc_scramble: tuple[int, ...] = ()  # observation features replaced by noise in the BC input
-        self.precision = resolve_precision(getattr(cfg, "precision", "float32"), self.arch,
-                                           getattr(cfg, "mode", "mlp"))
+        self.precision = resolve_precision(cfg, self.arch)
         self.build()
 
     # -- to be written by each algorithm ---------------------------------------------------

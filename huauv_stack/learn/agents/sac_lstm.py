@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import torch
 
-from huauv_stack.learn.agents.base import MODES, EntropyTuning, OffPolicyAgent, adam, resolve_precision
+from huauv_stack.learn.agents.base import MODES, EntropyTuning, OffPolicyAgent, adam, check_precision
 from huauv_stack.learn.agents.common import hard_update, policy_freq, require_at_least, soft_update
 from huauv_stack.learn.agents.networks import Actor, Critic
 
@@ -43,7 +43,7 @@ class Config:
     target_entropy_per_dim: float = -1.0  # target entropy = this x dim(A) (SAC: -dim(A))
 
     def check(self) -> None:
-        resolve_precision(self.precision, "", "")
+        check_precision(self.precision)
         if self.mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {self.mode!r}")
         require_at_least(self, 1, "window", "batch_size", "buffer_size", "train_every", "gradient_steps", "lstm_hidden")

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import torch
 import torch.nn.functional as F
 
-from huauv_stack.learn.agents.base import EntropyTuning, OffPolicyAgent, adam, resolve_precision
+from huauv_stack.learn.agents.base import EntropyTuning, OffPolicyAgent, adam, check_precision
 from huauv_stack.learn.agents.common import hard_update, require_at_least, soft_update
 from huauv_stack.learn.agents.networks import Actor, Critic
 
@@ -35,7 +35,7 @@ class Config:
     target_entropy_per_dim: float = -1.0  # target entropy = this x dim(A) (SAC: -dim(A))
 
     def check(self) -> None:
-        resolve_precision(self.precision, "", "")
+        check_precision(self.precision)
         require_at_least(self, 1, "batch_size", "buffer_size", "train_every", "gradient_steps")
         require_at_least(self, 0, "start_steps")
         if not self.actor_hidden or not self.critic_hidden or min(self.actor_hidden + self.critic_hidden) < 1:

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from huauv_stack.learn.agents.base import MODES, OffPolicyAgent, adam, last, resolve_precision
+from huauv_stack.learn.agents.base import MODES, OffPolicyAgent, adam, check_precision, last
 from huauv_stack.learn.agents.common import OUNoise, hard_update, policy_freq, require_at_least, soft_update
 from huauv_stack.learn.agents.networks import Actor, Critic
 
@@ -44,7 +44,7 @@ class Config:
     ou_dt: float = 1.0  # OU exploration noise: time step (in steps)
 
     def check(self) -> None:
-        resolve_precision(self.precision, "", "")
+        check_precision(self.precision)
         if self.mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {self.mode!r}")
         require_at_least(self, 1, "window", "batch_size", "buffer_size", "train_every", "gradient_steps", "lstm_hidden")
