@@ -8,8 +8,8 @@ clutter elsewhere:
 - ``half_wall``: a wall that leaves height free: a band in air (env2's kind) or a quay wall from
   the floor to a top in air, below the tank's top;
 - ``underwater_wall``: from the floor to below (or just through) the surface;
-- ``narrow_gap``: two full-height walls in line across the path, 1.5 to 2.2 m apart;
-- ``pile_field``: a grid of piles (a pier's), 1.3 m or more apart edge to edge;
+- ``narrow_gap``: two full-height walls in line across the path, 1.6 to 2.4 m apart;
+- ``pile_field``: a grid of piles (a pier's), 1.5 m or more apart edge to edge;
 - ``pipe_air`` / ``pipe_water``: horizontal pipes or pipe racks above or below the surface;
 - ``floating``: pontoons, buoys and booms at the waterline;
 - ``riser``: a vertical column (env1's kind).
@@ -18,7 +18,8 @@ Tanks and basins from 6 to 20 m a side, 1.2 to 3 m of water, 3 to 5 m of air (a 
 seeds keep the paper's 10 x 10 m tank); starts and targets anywhere in the tank (sometimes the
 paper's), 2 to 13 m apart horizontally, so a mission takes up to most of the 500 steps.
 
-Every endpoint keeps ENDPOINT_CLEARANCE_M from every obstacle, and every feature is kept only if
+Every endpoint keeps ENDPOINT_CLEARANCE_M from every obstacle; separate features stand at least
+STRUCTURE_GAP_M (1.4 m) apart (no walls crossing into traps); and every feature is kept only if
 both tasks stay reachable in principle: on a voxel grid (VOXEL_M) the free voxels (clearance to
 obstacles and tank >= PASSAGE_CLEARANCE_M, more than the 0.5 m collision range) must connect
 each start to its target. The output goes through the file validator (scenario_to_toml ->
@@ -60,14 +61,15 @@ FEATURES = ("wall", "half_wall", "underwater_wall", "narrow_gap", "pile_field", 
 WALL_FEATURES = ("wall", "half_wall", "underwater_wall", "narrow_gap")  # the wall faces
 
 ENDPOINT_CLEARANCE_M = 0.8  # every obstacle this far from every start and target
-PASSAGE_CLEARANCE_M = 0.55  # a free voxel: this far from obstacles and tank (collision range 0.5 m)
+PASSAGE_CLEARANCE_M = 0.7  # a free voxel: this far from obstacles and tank (collision range 0.5 m)
 VOXEL_M = 0.25
 TANK_SIDE_M = (6.0, 20.0)
 WATER_DEPTH_M = (1.2, 3.0)
 AIR_HEIGHT_M = (3.0, 5.0)
 HORIZONTAL_DISTANCE_M = (2.0, 13.0)  # start to target; 13 m: ~340 steps of the 500 in an empty tank
-GAP_WIDTH_M = (1.5, 2.2)  # narrow gaps (bba's corridor is 1.3 m wide)
-PILE_EDGE_GAP_M = 1.3  # the least free width between two piles
+GAP_WIDTH_M = (1.6, 2.4)  # narrow gaps (bba's corridor is 1.3 m wide)
+PILE_EDGE_GAP_M = 1.5  # the least free width between two piles
+STRUCTURE_GAP_M = 2 * PASSAGE_CLEARANCE_M  # separate features stand at least this far apart
 
 
 @dataclass(frozen=True)
@@ -228,6 +230,19 @@ class _FreeSpace:
             pts = np.stack([g.ravel() for g in sub], axis=1)
             free[sl] &= (_sdf(ob, pts) >= m).reshape(sub[0].shape)
         return free
+
+    def occupied(self, obs: list[Obstacle], inflate_m: float) -> np.ndarray:
+        """Voxels within inflate_m of any of the obstacles."""
+        occ = np.zeros_like(self.free)
+        for ob in obs:
+            lo, hi = _aabb(ob)
+            sl = tuple(self._index_range(i, lo[i] - inflate_m, hi[i] + inflate_m) for i in range(3))
+            sub = np.meshgrid(*(self.axes[i][sl[i]] for i in range(3)), indexing="ij")
+            if sub[0].size == 0:
+                continue
+            pts = np.stack([g.ravel() for g in sub], axis=1)
+            occ[sl] |= (_sdf(ob, pts) < inflate_m).reshape(sub[0].shape)
+        return occ
 
     def _labels_near(self, labels: np.ndarray, p, radius: float = 0.4) -> set[int]:
         sl = tuple(self._index_range(i, p[i] - radius, p[i] + radius) for i in range(3))
@@ -475,6 +490,9 @@ def generate(seed: int) -> Generated:
         ok = [o for o in prims if _valid_primitive(o, tank, endpoints)]
         if not ok or (not keep_partial and len(ok) < len(prims)) or (kind == "pile_field" and len(ok) < 3):
             return False
+        # separate structures do not touch or cross: a gap between two is one a vehicle passes
+        if obstacles and np.any(space.occupied(ok, STRUCTURE_GAP_M) & space.occupied(obstacles, VOXEL_M / 2)):
+            return False
         if not space.connected(space.with_obstacles(obstacles + ok), tasks):
             return False
         obstacles.extend(ok)
@@ -489,7 +507,7 @@ def generate(seed: int) -> Generated:
         heading = math.atan2(e[1] - s[1], e[0] - s[0])
         n_across = int(rng.choice(3, p=[0.10, 0.50, 0.40]))
         for _ in range(n_across):
-            for _try in range(12):
+            for _try in range(30):
                 f = _u(rng, 0.2, 0.8)
                 p = s + f * (e - s)
                 kind = _pick(rng, _ACROSS_AIR if p[2] >= tank.water_z else _ACROSS_WATER)
@@ -504,11 +522,11 @@ def generate(seed: int) -> Generated:
 
     # clutter anywhere, more in a larger tank; at least 4 features in all
     area = tank.size_xy[0] * tank.size_xy[1]
-    n_clutter = max(int(rng.integers(1, min(9, 3 + int(area // 40)))), 4 - len(features))
+    n_clutter = max(int(rng.integers(1, min(7, 2 + int(area // 50)))), 4 - len(features))
     hx, hy = tank.half_xy
     placed = 0
-    for _try in range(12 * n_clutter):
-        if placed == n_clutter:
+    for _try in range(12 * n_clutter + 100):
+        if placed >= n_clutter and len(obstacles) >= 4:
             break
         kind = _pick(rng, _CLUTTER)
         p = np.array([_u(rng, -hx + 0.5, hx - 0.5), _u(rng, -hy + 0.5, hy - 0.5), 0.0])

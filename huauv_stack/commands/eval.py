@@ -6,18 +6,21 @@ import json
 import time
 from pathlib import Path
 
-from huauv_stack.commands.outputs import output_dir, output_file
+from huauv_stack.commands.outputs import finite_json, output_dir, output_file
 from huauv_stack.errors import UserError
+
+TABLE_POLICIES = "td3-lstm,sac-lstm,ddpg-mlp,sac-mlp,bba,bba-glide"
+SUITE_DIR = Path("out") / "suites"  # generated suite scenarios as TOML, one folder per suite
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser("eval", help="evaluate a policy over N trials (the paper's protocol)")
     p.add_argument("--policy", default="bba",
                    help="bba, bba-glide, bundled:NAME, a policy .npz, a run folder (its policy.npz) or an .onnx")
-    p.add_argument("--scenario", default="env1", help="scenario name or TOML path")
-    p.add_argument("--task", default="air-water", choices=["air-water", "water-air"],
-                   help="the scenario's task: its start and target")
-    p.add_argument("--trials", type=int, default=100, help="trials per row (the paper's: 100)")
+    p.add_argument("--scenario", default=None, help="scenario name or TOML path (default: env1)")
+    p.add_argument("--task", default=None, choices=["air-water", "water-air"],
+                   help="the scenario's task: its start and target (default: air-water; with --suite: both)")
+    p.add_argument("--trials", type=int, default=None, help="trials per row (default: 100, the paper's)")
     p.add_argument("--seed", type=int, default=0, help="row seed: trial i runs reset(seed = 100003 * SEED + i)")
     p.add_argument("--localization", default="truth", choices=["truth", "ekf"],
                    help="what the policy's target values come from: ground truth or the companion's EKF")
@@ -26,8 +29,15 @@ def add_parser(sub) -> None:
     p.add_argument("--plot", metavar="PNG", help="trajectory plot (top and side views)")
     p.add_argument("--table", action="store_true", help="run or collect all rows, print Table I")
     p.add_argument("--results-dir", default="out/eval", help="where --table keeps row JSON and plots")
-    p.add_argument("--policies", default="td3-lstm,sac-lstm,ddpg-mlp,sac-mlp,bba,bba-glide",
-                   help="rows of --table (bundled names, bba and bba-glide)")
+    p.add_argument("--policies", default=None,
+                   help="rows of --table (bundled names, bba and bba-glide; default: "
+                        f"{TABLE_POLICIES}); with --suite: policies evaluated beside --policy")
+    p.add_argument("--suite", choices=["validation", "test"],
+                   help="every scenario of a generated suite (docs/scenarios.md), both tasks unless --task; "
+                        "prints the per-scenario breakdown and the total, plots per-scenario success bars")
+    p.add_argument("--trials-per-scenario", type=int, default=1, help="with --suite: trials per scenario and task")
+    p.add_argument("--scenarios", type=int, default=None, metavar="N",
+                   help="with --suite: only its first N scenarios (a quick look; a suite figure uses all)")
     p.add_argument("--rerun", action="store_true", help="with --table: rerun every row, even one whose cached JSON "
                    "matches (a row whose key differs is always rerun)")
     p.add_argument("--any-commit", action="store_true",
@@ -40,6 +50,13 @@ def add_parser(sub) -> None:
 def run(args) -> int:
     from huauv_stack.learn import evaluation as ev
 
+    if args.suite:
+        return _suite(args, ev)
+    if args.scenarios is not None or args.trials_per_scenario != 1:
+        raise UserError("--scenarios and --trials-per-scenario go with --suite")
+    args.scenario = args.scenario or "env1"
+    args.task = args.task or "air-water"
+    args.trials = 100 if args.trials is None else args.trials
     if args.table:
         if args.json_out or args.plot:
             raise UserError("--json and --plot are for one row; --table writes into --results-dir")
@@ -68,7 +85,7 @@ def _table(args, ev) -> int:
     row is recomputed and the line says why."""
     if args.trials < 1:
         raise UserError(f"--trials must be >= 1, got {args.trials}")
-    names = [p.strip() for p in args.policies.split(",") if p.strip()]
+    names = [p.strip() for p in (args.policies or TABLE_POLICIES).split(",") if p.strip()]
     if not names:
         raise UserError("--policies: give at least one name")
     out = output_dir(str(Path(args.results_dir) / args.localization), "--results-dir")
@@ -107,4 +124,57 @@ def _table(args, ev) -> int:
     ev.plot_success_bars(rows, out / "success.png",
                          f"Table I, localization {args.localization}: {'/'.join(map(str, trials))} trials per row")
     print(f"# rows and plots in {out}")
+    return 0
+
+
+def _suite_spec(name: str, ev) -> str:
+    """A --policies entry: bba, bba-glide, a spec with a colon or a path as given; a bare
+    bundled name (as --table takes) as bundled:NAME."""
+    if name in ev.BBA_SPECS or ":" in name or Path(name).exists() or not (ev.BUNDLED_DIR / name).is_dir():
+        return name
+    return f"bundled:{name}"
+
+
+def _suite(args, ev) -> int:
+    """`--suite`: every scenario of the suite (written as TOML under out/suites/SUITE/, loaded
+    by path as any scenario) for both tasks or --task, for --policy and the --policies beside
+    it; the breakdown, the totals, a plot and the JSON (the --policy's totals at the top level,
+    its rows in "rows", the others' in "beside")."""
+    if args.table or args.scenario is not None or args.trials is not None:
+        raise UserError("--suite runs its own scenarios: leave out --table, --scenario and --trials "
+                        "(use --trials-per-scenario)")
+    if args.rerun or args.any_commit or args.ray:
+        raise UserError("--rerun, --any-commit and --ray are not for --suite")
+    if args.scenarios is not None and args.scenarios < 1:
+        raise UserError(f"--scenarios must be >= 1, got {args.scenarios}")
+    json_out = output_file(args.json_out, "--json", (".json",))
+    plot = output_file(args.plot or str(Path("out") / "eval" / f"suite-{args.suite}.png"), "--plot", (".png",))
+    tasks = (args.task,) if args.task else ("air-water", "water-air")
+    specs = [args.policy]
+    for name in (args.policies or "").split(","):
+        spec = _suite_spec(name.strip(), ev) if name.strip() else None
+        if spec and spec not in specs:
+            specs.append(spec)
+    files = ev.write_suite_scenarios(args.suite, SUITE_DIR / args.suite, args.scenarios)
+    t0 = time.perf_counter()
+    results = []
+    for spec in specs:
+        results.append(ev.run_suite(spec, args.suite, files, tasks, args.trials_per_scenario, args.seed,
+                                    args.localization, args.workers))
+    wall = time.perf_counter() - t0
+    print(ev.format_suite(results))
+    for r in results:
+        print(f"# {r['policy']} on suite {args.suite}: {r['successes']}/{r['trials']} successes "
+              f"({r['success_pct']:.1f} %), {r['collisions']} collisions, {r['timeouts']} timeouts, "
+              f"localization {r['localization']}")
+    print(f"# scenarios in {SUITE_DIR / args.suite}; wall {wall:.1f} s with {args.workers} worker(s)")
+    out = {**results[0], "beside": results[1:]}
+    if json_out:
+        json_out.write_text(json.dumps(finite_json(out), indent=1) + "\n")
+        print(f"# JSON in {json_out}")
+    title = (f"suite {args.suite} ({results[0]['scenarios']} scenarios, {args.trials_per_scenario} trial(s) each, "
+             f"localization {args.localization}): " + ", ".join(
+                 f"{ev._policy_label(r['policy'])} {r['successes']}/{r['trials']}" for r in results))
+    ev.plot_suite(results, plot, title)
+    print(f"# plot in {plot}")
     return 0

@@ -440,3 +440,181 @@ def plot_success_bars(rows: list[dict], path: Path, title: str = "") -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+# --- suites of generated scenarios (issue 16; docs/scenarios.md) ----------------------------
+
+
+def write_suite_scenarios(suite_name: str, folder: Path, count: int | None = None) -> list[Path]:
+    """The suite's scenarios as TOML files in `folder` (procSEED.toml), so that the env loads
+    them by path as any scenario file and a row's scenario_sha256 is the file's. A file is
+    rewritten only when its text differs (the generator is deterministic per seed)."""
+    from sim.generator import suite as get_suite
+    from sim.generator import suite_scenarios
+    from sim.scenario import scenario_to_toml
+
+    try:
+        get_suite(suite_name)
+    except ValueError as err:
+        raise UserError(f"--suite {err}") from None
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for scn in suite_scenarios(suite_name, count):
+        p = folder / f"{scn.name}.toml"
+        text = scenario_to_toml(scn)
+        if not p.is_file() or p.read_text() != text:
+            tmp = p.with_suffix(".toml.tmp")
+            tmp.write_text(text)
+            tmp.replace(p)
+        paths.append(p)
+    return paths
+
+
+def _suite_trial_job(args):
+    """run_trial, keeping in this process the envs of one scenario file at a time (a suite has
+    a hundred of them)."""
+    scenario = args[1]
+    for k in [k for k in _WORKER_CACHE if k[0] != "policy" and k[0] != scenario]:
+        del _WORKER_CACHE[k]
+    return run_trial(*args)
+
+
+def run_suite(
+    policy: str,
+    suite_name: str,
+    scenario_files: list[Path],
+    tasks: tuple[str, ...] = ("air-water", "water-air"),
+    trials_per_scenario: int = 1,
+    seed: int = 0,
+    localization: str = "truth",
+    workers: int = 1,
+    progress: bool = True,
+) -> dict:
+    """Every (scenario file, task) of a suite as a row (trial i of every row runs
+    reset(seed = seed * TRIAL_SEED_STRIDE + i), as run_row's), and the totals. Returns
+    {"suite", "policy", "tasks", "scenarios", "trials_per_scenario", "trials", "successes",
+    "collisions", "timeouts", "success_pct", "t_mission_mean" (s, over successful trials),
+    "by_task": {task: {"trials", "successes"}}, the key fields of a row but the scenario's, and
+    "rows": one row per (scenario, task) with "scenario_name" and "suite_seed" added}."""
+    if trials_per_scenario < 1:
+        raise UserError(f"--trials-per-scenario must be >= 1, got {trials_per_scenario}")
+    if workers < 1:
+        raise UserError(f"--workers must be >= 1, got {workers}")
+    if not scenario_files:
+        raise UserError("--scenarios: the suite slice is empty")
+    paths = [str(p) for p in scenario_files]
+    base = row_key(policy, paths[0], tasks[0], trials_per_scenario, seed, localization)  # checks the policy
+    cells = [(p, t) for p in paths for t in tasks]
+    jobs = [(policy, p, t, seed * TRIAL_SEED_STRIDE + i, localization) for p, t in cells
+            for i in range(trials_per_scenario)]
+    from tqdm import tqdm
+
+    bar = tqdm(total=len(jobs), desc=f"{suite_name} {policy}", disable=not progress, leave=False)
+    results: list[TrialResult] = []
+    if workers == 1:
+        it = map(_suite_trial_job, jobs)
+        pool = None
+    else:
+        pool = mp.get_context("fork").Pool(workers)
+        it = pool.imap(_suite_trial_job, jobs)
+    try:
+        for r in it:
+            results.append(r)
+            bar.update()
+            bar.set_postfix(success=sum(x.success for x in results))
+    finally:
+        if pool is not None:
+            pool.close()
+            pool.join()
+        bar.close()
+        for k in [k for k in _WORKER_CACHE if k[0] != "policy"]:
+            del _WORKER_CACHE[k]
+    rows = []
+    k = trials_per_scenario
+    for j, (p, t) in enumerate(cells):
+        rs = results[j * k:(j + 1) * k]
+        name = Path(p).stem
+        key = {**base, "scenario": p, "task": t, "scenario_sha256": sha256_file(Path(p))}
+        rows.append({**summarize(rs, policy, p, t, localization, seed), **key,
+                     "scenario_name": name, "suite_seed": int(name.removeprefix("proc"))})
+    ok = [r for r in results if r.success]
+    by_task = {t: {"trials": sum(r["trials"] for r in rows if r["task"] == t),
+                   "successes": sum(r["successes"] for r in rows if r["task"] == t)} for t in tasks}
+    head = {f: base[f] for f in ("policy", "seed", "localization", "commit", "commit_modified", "policy_sha256")}
+    return {
+        "suite": suite_name, **head, "tasks": list(tasks), "scenarios": len(paths),
+        "trials_per_scenario": trials_per_scenario,
+        "trials": len(results), "successes": len(ok),
+        "collisions": sum(r.collision for r in results), "timeouts": sum(r.timeout for r in results),
+        "success_pct": round(100.0 * len(ok) / len(results), 2),
+        "t_mission_mean": round(float(np.mean([r.t_air_s + r.t_water_s for r in ok])), 3) if ok else None,
+        "by_task": by_task, "rows": rows,
+    }
+
+
+def _policy_label(spec: str) -> str:
+    return spec.split(":")[-1] if spec.startswith("bundled:") or spec in BBA_SPECS else Path(spec).name
+
+
+def format_suite(results: list[dict]) -> str:
+    """The per-scenario breakdown of one or more policies' suite results (the same suite slice
+    and tasks), then the totals by task and in all."""
+    first = results[0]
+    labels = [_policy_label(r["policy"]) for r in results]
+    w = max(12, *(len(x) + 2 for x in labels))
+    head = f"{'scenario':<12} {'task':<10} " + "".join(f"{x:>{w}}" for x in labels)
+    lines = [f"# suite {first['suite']}: {first['scenarios']} scenarios x {len(first['tasks'])} task(s) x "
+             f"{first['trials_per_scenario']} trial(s); successes/trials (mean mission time of the successes, s)",
+             head, "-" * len(head)]
+    for i, row in enumerate(first["rows"]):
+        cells = []
+        for r in results:
+            x = r["rows"][i]
+            t = (x["t_air_mean"] or 0.0) + (x["t_water_mean"] or 0.0) if x["successes"] else None
+            cells.append(f"{x['successes']}/{x['trials']}" + (f" ({t:.0f})" if t is not None else " (-)"))
+        lines.append(f"{row['scenario_name']:<12} {row['task']:<10} " + "".join(f"{c:>{w}}" for c in cells))
+    lines.append("-" * len(head))
+    for t in first["tasks"]:
+        cells = [f"{r['by_task'][t]['successes']}/{r['by_task'][t]['trials']}" for r in results]
+        lines.append(f"{'total':<12} {t:<10} " + "".join(f"{c:>{w}}" for c in cells))
+    cells = [f"{r['successes']}/{r['trials']}" for r in results]
+    lines.append(f"{'TOTAL':<12} {'both' if len(first['tasks']) > 1 else first['tasks'][0]:<10} "
+                 + "".join(f"{c:>{w}}" for c in cells))
+    cells = [f"{r['success_pct']:.1f} %" for r in results]
+    lines.append(f"{'':<12} {'':<10} " + "".join(f"{c:>{w}}" for c in cells))
+    return "\n".join(lines)
+
+
+def plot_suite(results: list[dict], path: Path, title: str = "") -> None:
+    """Per-scenario success bars, one panel per task, one bar per policy (the first is the
+    evaluated policy, the others beside it); the legend gives each policy's total."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    first = results[0]
+    tasks = first["tasks"]
+    names = [r["scenario_name"] for r in first["rows"] if r["task"] == tasks[0]]
+    x = np.arange(len(names))
+    width = 0.8 / len(results)
+    fig, axes = plt.subplots(len(tasks), 1, figsize=(max(8, 0.22 * len(names) * len(results) + 2), 3.2 * len(tasks)),
+                             squeeze=False)
+    colours = ["tab:green", "tab:orange", "tab:blue", "tab:purple", "tab:red", "0.5"]
+    for ax, task in zip(axes[:, 0], tasks, strict=True):
+        for k, r in enumerate(results):
+            rows = [row for row in r["rows"] if row["task"] == task]
+            pct = [100.0 * row["successes"] / row["trials"] for row in rows]
+            tot = r["by_task"][task]
+            ax.bar(x - 0.4 + (k + 0.5) * width, pct, width=width, color=colours[k % len(colours)],
+                   label=f"{_policy_label(r['policy'])}: {tot['successes']}/{tot['trials']}")
+        ax.set_xticks(x, names, rotation=90, fontsize=6)
+        ax.set_xlim(-0.6, len(names) - 0.4)
+        ax.set_ylim(0, 112)
+        ax.set_ylabel(f"{task}\nsuccess (%)")
+        ax.legend(fontsize=7, loc="upper right", ncol=len(results))
+    axes[0, 0].set_title(title or f"suite {first['suite']}")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
