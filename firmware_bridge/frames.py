@@ -113,7 +113,28 @@ def rot_from_euler_zyx(roll: float, pitch: float, yaw: float) -> np.ndarray:
 
 
 def attitude_ned(quat_wxyz_enu_flu) -> tuple[float, float, float]:
-    """MAVLink ATTITUDE (roll, pitch, yaw) from a stack quaternion."""
+    """MAVLink ATTITUDE (roll, pitch, yaw) from a stack quaternion: euler_zyx of
+    rot_enu_flu_to_ned_frd(quat_to_rot(q)), written out for the five matrix entries it needs
+    (the SITL encodes this at 50 Hz). Bit for bit the matrix form, signed zeros included: the
+    `+ 0.0` gives the +0 that the matrix products give where an entry is zero
+    (tests/test_sitl.py checks both forms agree)."""
+    w, x, y, z = (float(c) for c in quat_wxyz_enu_flu)
+    n = w * w + x * x + y * y + z * z
+    s = 2.0 / n if n > 0 else 0.0
+    r00 = 1 - s * (y * y + z * z)
+    r10 = s * (x * y + w * z)
+    r20 = s * (x * z - w * y)
+    r21 = s * (y * z + w * x)
+    r22 = 1 - s * (x * x + y * y)
+    # R_ned_frd = T R F: [0, 0] = r10, [1, 0] = r00, [2, 0] = -r20, [2, 1] = r21, [2, 2] = r22
+    pitch = math.asin(max(-1.0, min(1.0, -(-r20 + 0.0))))
+    roll = math.atan2(r21 + 0.0, r22 + 0.0)
+    yaw = math.atan2(r00 + 0.0, r10 + 0.0)
+    return roll, pitch, yaw
+
+
+def attitude_ned_matrix_form(quat_wxyz_enu_flu) -> tuple[float, float, float]:
+    """attitude_ned as the matrix composition it equals (the reference the test compares)."""
     return euler_zyx(rot_enu_flu_to_ned_frd(quat_to_rot(quat_wxyz_enu_flu)))
 
 

@@ -8,7 +8,10 @@ segment (bad prefix, bad CRC, truncated frame, unknown message id) is counted in
 `stats.bad_frames`. On a UDP server (udpin:) a peer becomes a telemetry destination only once
 it has sent a valid frame, so a stray or hostile sender is never streamed to.
 
-Sending is always MAVLink 2; MAVLink 1 frames are understood on receipt.
+Sending is always MAVLink 2; MAVLink 1 frames are understood on receipt. Inside `with
+link.batch():` the frames sent are packed into as few writes as fit (one UDP datagram of at most
+BATCH_MAX_BYTES, as ArduPilot packs its telemetry): the SITL sends each tick's telemetry so,
+and every MAVLink parser (pymavlink, MAVSDK, this link) reads several frames per datagram.
 """
 
 from __future__ import annotations
@@ -18,6 +21,8 @@ import select
 import socket
 import struct
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 from pymavlink import mavutil
@@ -35,6 +40,32 @@ def free_udp_port(host: str = "127.0.0.1") -> int:
         return s.getsockname()[1]
 
 _RCVBUF = 4 * 1024 * 1024
+BATCH_MAX_BYTES = 1472  # one Ethernet MTU of UDP payload (1500 - 20 IP - 8 UDP)
+
+
+class _FrameSink:
+    """What pymavlink's MAVLink.send writes each packed frame to: the connection, or inside
+    Link.batch() a buffer flushed as one write whenever the next frame would not fit."""
+
+    def __init__(self, conn, limit: int = BATCH_MAX_BYTES):
+        self.conn = conn
+        self.limit = limit
+        self.buf: bytearray | None = None
+
+    def write(self, data) -> None:
+        buf = self.buf
+        if buf is None:
+            self.conn.write(data)
+            return
+        if buf and len(buf) + len(data) > self.limit:
+            self.flush()
+        buf += data
+
+    def flush(self) -> None:
+        if self.buf:
+            data = bytes(self.buf)
+            self.buf.clear()
+            self.conn.write(data)
 
 
 @dataclass
@@ -103,6 +134,8 @@ class Link:
         conn.WIRE_PROTOCOL_VERSION = "2.0"
         conn.first_byte = False
         self.mav = conn.mav
+        self._sink = _FrameSink(conn)
+        self.mav.file = self._sink  # MAVLink.send writes its frames here
         self.datagram = isinstance(conn, mavutil.mavudp)
         self._server = self.datagram and bool(getattr(conn, "udp_server", False))
         if self.datagram:
@@ -201,6 +234,21 @@ class Link:
     # -- sending -------------------------------------------------------------------------
     def send(self, msg) -> None:
         self.mav.send(msg)
+
+    @contextmanager
+    def batch(self) -> Iterator[None]:
+        """Frames sent inside go out together (as few writes as fit BATCH_MAX_BYTES), in order,
+        when the block ends."""
+        sink = self._sink
+        if sink.buf is not None:  # nested: the outer block sends
+            yield
+            return
+        sink.buf = bytearray()
+        try:
+            yield
+        finally:
+            sink.flush()
+            sink.buf = None
 
     def _on_send(self, msg) -> None:
         self.stats.sent += 1

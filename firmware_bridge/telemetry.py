@@ -55,21 +55,26 @@ def msec(t_s: float) -> int:
 
 # --- encoding (SITL side) -----------------------------------------------------------------------
 
+# The 50 Hz encoders write the frame changes out per component (FRD = (x, -y, -z) of FLU, NED =
+# (y, x, -z) of ENU: exactly frames.flu_to_frd / enu_to_ned, without building arrays).
+
 def highres_imu(mav, t_s: float, gyro_flu, accel_flu):
-    g, a = frames.flu_to_frd(gyro_flu), frames.flu_to_frd(accel_flu)
-    return mav.highres_imu_encode(usec(t_s), _f(a[0]), _f(a[1]), _f(a[2]), _f(g[0]), _f(g[1]), _f(g[2]),
+    g0, g1, g2 = (float(c) for c in gyro_flu)
+    a0, a1, a2 = (float(c) for c in accel_flu)
+    return mav.highres_imu_encode(usec(t_s), a0, -a1, -a2, g0, -g1, -g2,
                                   0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 20.0, HIGHRES_FIELDS_ACC_GYRO, 0)
 
 
 def attitude(mav, t_s: float, quat_wxyz, omega_flu):
     roll, pitch, yaw = frames.attitude_ned(quat_wxyz)
-    w = frames.flu_to_frd(omega_flu)
-    return mav.attitude_encode(msec(t_s), roll, pitch, yaw, _f(w[0]), _f(w[1]), _f(w[2]))
+    w0, w1, w2 = (float(c) for c in omega_flu)
+    return mav.attitude_encode(msec(t_s), roll, pitch, yaw, w0, -w1, -w2)
 
 
 def local_position_ned(mav, t_s: float, pos_enu, vel_enu):
-    p, v = frames.enu_to_ned(pos_enu), frames.enu_to_ned(vel_enu)
-    return mav.local_position_ned_encode(msec(t_s), _f(p[0]), _f(p[1]), _f(p[2]), _f(v[0]), _f(v[1]), _f(v[2]))
+    px, py, pz = (float(c) for c in pos_enu)
+    vx, vy, vz = (float(c) for c in vel_enu)
+    return mav.local_position_ned_encode(msec(t_s), py, px, -pz, vy, vx, -vz)
 
 
 def _acc_mm(sigma_m: float) -> int:

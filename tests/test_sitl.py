@@ -375,3 +375,21 @@ def test_bad_arguments_are_one_line_errors():
     r = subprocess.run([sys.executable, "-m", "huauv_stack.cli", "sitl", "--mavlink", "udpin:nonsense"], cwd=ROOT,
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "Traceback" not in r.stderr and "MAVLink URL" in r.stderr
+
+
+def test_attitude_encoder_matches_the_matrix_form_bit_for_bit():
+    """frames.attitude_ned (the 50 Hz ATTITUDE encoder, written out per entry) equals the matrix
+    composition it replaces, signed zeros included, on random and on axis-aligned quaternions."""
+    import itertools
+    import struct
+
+    from firmware_bridge import frames
+
+    rng = np.random.default_rng(7)
+    quats = list(rng.standard_normal((20000, 4)))
+    vals = (0.0, -0.0, 0.5, -0.5, 1.0, -1.0, math.sqrt(0.5), -math.sqrt(0.5))
+    quats += [np.array(c) for c in itertools.product(vals, repeat=4) if any(c)]
+    quats += [np.array([math.cos(y / 2), 0.0, 0.0, math.sin(y / 2)]) for y in np.linspace(-math.pi, math.pi, 721)]
+    differ = [q for q in quats if struct.pack("<3d", *frames.attitude_ned(q))
+              != struct.pack("<3d", *frames.attitude_ned_matrix_form(q))]
+    assert len(quats) > 24000 and differ == []

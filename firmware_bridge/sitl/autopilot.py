@@ -27,6 +27,7 @@ us or not understood is dropped and counted (SYS_STATUS errors_*), never raised.
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -162,6 +163,7 @@ class SitlAutopilot:
         self.sim_start = sim.time_s
         self._acct_wall = self.wall_start
         self._controller_warned = False
+        self._cpu_start = time.process_time()
 
     # -- state ---------------------------------------------------------------------------
     @property
@@ -225,6 +227,7 @@ class SitlAutopilot:
         self._acct_wall = self.wall_start
         self.sim_start = self.t
         self._deadline = self.wall_start
+        self._cpu_start = time.process_time()
         while self._running and (until_sim_s is None or self.t < until_sim_s - 1e-9):
             self._service_until_due(self._chunk_ticks())
             if not self._running:
@@ -265,9 +268,10 @@ class SitlAutopilot:
                 if t_wait0 is None:
                     t_wait0 = now
                     self.stats.lockstep_waits += 1
-                    for mid in LOCKSTEP_SNAPSHOT:  # what the companion needs to answer this instant
-                        if self.sent_at.get(mid) != self.stats.ticks:
-                            streams.send_stream(self, mid)
+                    with self.link.batch():  # what the companion needs to answer this instant
+                        for mid in LOCKSTEP_SNAPSHOT:
+                            if self.sent_at.get(mid) != self.stats.ticks:
+                                streams.send_stream(self, mid)
                     hb_wall = now
                 elif now - hb_wall >= 1.0:  # a long wait: keep the link alive for ground stations
                     streams.send_stream(self, M.MAVLINK_MSG_ID_HEARTBEAT)
@@ -325,8 +329,9 @@ class SitlAutopilot:
         self._acct_wall = now
         self.sensors.collect(self.sim.drain_measurements())
         guided.check_landed(self)
-        self.param_server.send_queued()
-        streams.send_due(self)
+        with self.link.batch():  # this tick's telemetry: one datagram
+            self.param_server.send_queued()
+            streams.send_due(self)
 
     # -- reporting -------------------------------------------------------------------------
     def summary(self) -> dict:
@@ -340,6 +345,7 @@ class SitlAutopilot:
             "sim_s": round(sim_s, 3),
             "wall_s": round(wall, 3),
             "speedup": round(sim_s / wall, 2) if wall > 0 else None,
+            "cpu_s": round(time.process_time() - self._cpu_start, 3),  # this process's CPU time in run()
             "mode_speedup": speedups,
             "armed": self.armed,
             "mode": self.mode_name,

@@ -109,12 +109,23 @@ def _global_position(ap, forced):
                                     *(int(round(float(c) * 100)) for c in vn), int(round(hdg * 100)) % 36000)
 
 
+def _mean3(rows) -> tuple[float, float, float]:
+    """np.mean(rows, axis=0) of a few 3-vectors, bit for bit (numpy adds the rows in order from
+    the first and divides by n), without building an array."""
+    x, y, z = (float(c) for c in rows[0])
+    for r in rows[1:]:
+        x += float(r[0])
+        y += float(r[1])
+        z += float(r[2])
+    n = len(rows)
+    return x / n, y / n, z / n
+
+
 def _highres_imu(ap, forced):
     s = ap.sensors
     if s.imu:
-        g = np.mean([m.gyro_radps for m in s.imu], axis=0)
-        a = np.mean([m.accel_mps2 for m in s.imu], axis=0)
-        ap.mav.send(telemetry.highres_imu(ap.mav, s.imu[-1].t_s, g, a))
+        ap.mav.send(telemetry.highres_imu(ap.mav, s.imu[-1].t_s, _mean3([m.gyro_radps for m in s.imu]),
+                                          _mean3([m.accel_mps2 for m in s.imu])))
         s.imu = []
 
 
