@@ -87,15 +87,19 @@ def success_rate(policy) -> float:
     return arrived / EVAL_EPISODES
 
 
-def check_learns(tmp_path, algo: str, seed: int = 0) -> dict:
+def check_learns(tmp_path, algo: str, seed: int = 0, **overrides) -> dict:
+    """overrides: Config fields on top of TINY's, e.g. precision="bf16" (the paper-sized default's
+    fast path, which "auto" does not pick at these sizes)."""
     episodes, cfg = TINY[algo]
+    cfg = {**cfg, **overrides}
     chance = success_rate(None)
     c0 = time.process_time()
     r = train(RunSpec(algo=algo, seed=seed, episodes=episodes, config=cfg, checkpoint_every=10**6), tmp_path,
               make_env=make_reach, progress=False, tensorboard=False)
     cpu_s = time.process_time() - c0
     rate = success_rate(load_policy(tmp_path))  # the deterministic policy, as evaluation runs it
-    print(f"{algo} seed {seed}: {r['global_step']} steps, {cpu_s:.1f} CPU s, success {rate:.2f} (random {chance:.2f})")
+    print(f"{algo} seed {seed} {overrides or ''}: {r['global_step']} steps, {cpu_s:.1f} CPU s, "
+          f"success {rate:.2f} (random {chance:.2f})")
     assert chance <= 0.05
     assert rate >= 0.8
     assert cpu_s < 60.0

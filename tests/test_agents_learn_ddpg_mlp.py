@@ -9,3 +9,7 @@ pytestmark = pytest.mark.slow
 
 def test_ddpg_mlp_learns_tiny_reach_within_a_cpu_minute(tmp_path):
     check_learns(tmp_path, "ddpg-mlp")
+
+
+def test_ddpg_mlp_learns_tiny_reach_in_bf16(tmp_path):
+    check_learns(tmp_path, "ddpg-mlp", precision="bf16")

@@ -9,3 +9,7 @@ pytestmark = pytest.mark.slow
 
 def test_sac_lstm_learns_tiny_reach_within_a_cpu_minute(tmp_path):
     check_learns(tmp_path, "sac-lstm")
+
+
+def test_sac_lstm_learns_tiny_reach_in_bf16(tmp_path):
+    check_learns(tmp_path, "sac-lstm", precision="bf16")
