@@ -24,8 +24,8 @@ _HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
 def full_precision(layer: nn.Linear, h: torch.Tensor) -> torch.Tensor:
     """An output layer (Q value, action mean, log-std) in float32. Inside a bfloat16 autocast
     region (agents.base.OffPolicyAgent.autocast, training only) the LSTM and the hidden layers
-    run in bfloat16 on float32 master weights; the outputs that enter the losses do not: a Q of
-    100 in bfloat16 (8 significant bits) would be off by up to 0.4."""
+    run in bfloat16 on float32 master weights; the outputs that enter the losses do not: bfloat16
+    values between 64 and 128 are 0.5 apart, so a Q of 100 would be off by up to 0.25."""
     if torch.is_autocast_enabled("cpu"):
         with torch.autocast("cpu", enabled=False):
             return layer(h.float())
