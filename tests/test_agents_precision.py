@@ -121,3 +121,28 @@ def test_fused_adam_survives_loading_an_unfused_checkpoint():
     b.load_state_dict(state)
     assert all(g["fused"] for o in b.optims.values() for g in o.param_groups)
     assert math.isclose(b.optims["q"].param_groups[0]["lr"], 1e-3)
+
+
+def test_run_saved_before_precision_resumes_in_float32(tmp_path):
+    """A run folder whose config.json predates Config.precision resumes (no 'different config'
+    refusal) and goes on in float32, the precision it was trained in."""
+    import json
+
+    import gymnasium as gym
+
+    import huauv_stack.learn.env  # noqa: F401  registers huauv/Nav-v0
+    from huauv_stack.learn.trainer import CONFIG, RunSpec, train
+
+    def make_env():
+        return gym.make("huauv/Nav-v0", scenario="env1", max_steps=5)
+
+    cfg = {"actor_hidden": [8], "critic_hidden": [8], "start_steps": 3, "batch_size": 4}
+    train(RunSpec(algo="ddpg-mlp", seed=0, episodes=2, config=dict(cfg)), tmp_path, make_env=make_env,
+          progress=False, tensorboard=False)
+    saved = json.loads((tmp_path / CONFIG).read_text())
+    assert saved["config"]["precision"] == "auto" and saved["train_precision"] == "float32"  # 8 units: float32
+    del saved["config"]["precision"]  # as written before issue 13
+    (tmp_path / CONFIG).write_text(json.dumps(saved))
+    spec = RunSpec(algo="ddpg-mlp", seed=0, episodes=2, config=saved["config"])
+    train(spec, tmp_path, make_env=make_env, resume=True, progress=False, tensorboard=False)
+    assert spec.config["precision"] == "float32"

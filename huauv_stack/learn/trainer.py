@@ -49,6 +49,7 @@ CONFIG = "config.json"
 PROGRESS = "progress.csv"
 SNAPSHOTS = "policies"  # policies/episode_NNNNN.npz: the policy at each checkpoint
 CKPT_FORMAT = "huauv-checkpoint/1"
+PRE_PRECISION_RUNS = "float32"  # what runs saved before Config.precision existed trained in
 WINDOW = 100  # episodes in the rolling success rate and mean reward
 CSV_FIELDS = (
     "episode", "global_step", "length", "reward", "goals", "success", "collided", "truncated",
@@ -180,6 +181,10 @@ def train(
     mod = algo_module(spec.algo)
     from huauv_stack.learn.agents.common import config_from_dict
 
+    saved_config = read_spec(out).get("config", {}) if resume and (out / CONFIG).exists() else None
+    if saved_config is not None and "precision" not in saved_config and "precision" not in spec.config:
+        # a run started before the precision field trained in float32, and goes on in float32
+        spec.config = {**spec.config, "precision": PRE_PRECISION_RUNS}
     cfg = config_from_dict(mod.Config, spec.config, source=f"{spec.algo} config")
     spec.config = config_to_dict(cfg)
     imit = config_from_dict(ImitationConfig, spec.imitation, source="imitation config")
@@ -196,6 +201,8 @@ def train(
 
     if (out / CONFIG).exists():
         saved = read_spec(out)
+        if "precision" not in saved.get("config", {"precision": None}):
+            saved["config"] = {**saved["config"], "precision": PRE_PRECISION_RUNS}
         if not resume:
             raise RunError(f"{out}: already holds a run (pass --resume to continue it, or choose another --out)")
         defaults = {"demos": 0, "imitation": {}, "init": ""}
