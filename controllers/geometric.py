@@ -209,6 +209,11 @@ class GeometricController:
     def yaw_reference_rad(self) -> float:
         return float(self._mem[_MEM["yaw_ref"].start])
 
+    def yaw_base_rad(self, current_yaw_rad: float) -> float:
+        """What a relative yaw is relative to: the yaw reference (the attitude target's heading,
+        as ArduPilot's relative yaw in GUIDED), or current_yaw_rad before the first update."""
+        return self.yaw_reference_rad if not self._need_reset else float(current_yaw_rad)
+
     def yaw_change_setpoint(
         self, velocity_mps, yaw_change_rad: float, current_yaw_rad: float = float("nan")
     ) -> VelocitySetpoint:
@@ -216,8 +221,7 @@ class GeometricController:
         navigation action's yaw change), to be reused until the next navigation step. The
         reference carries an unfinished turn over to the next step; before the first update
         (no reference yet) the change is added to current_yaw_rad (NaN: hold)."""
-        base = self.yaw_reference_rad if not self._need_reset else float(current_yaw_rad)
-        yaw = math.remainder(base + float(yaw_change_rad), math.tau)
+        yaw = math.remainder(self.yaw_base_rad(current_yaw_rad) + float(yaw_change_rad), math.tau)
         return VelocitySetpoint(np.asarray(velocity_mps, dtype=float), yaw_rad=yaw)
 
     def update(

@@ -18,7 +18,9 @@ GUID_* limits; the controller never sees a NaN from here.
 Frames: MAV_FRAME_LOCAL_NED (1) and MAV_FRAME_LOCAL_OFFSET_NED (7, position relative to the
 current position); MAV_FRAME_BODY_NED (8), MAV_FRAME_BODY_OFFSET_NED (9) and MAV_FRAME_BODY_FRD
 (12): velocity (and a position offset) rotated by the current heading, as ArduPilot does, and the
-yaw relative to the current heading. A body-frame velocity is turned into a world velocity once,
+yaw relative to yaw_base_rad: the autopilot passes its yaw target (ArduPilot adds a relative yaw
+to the attitude target's heading), the current heading when it has none yet.
+A body-frame velocity is turned into a world velocity once,
 when it arrives, and held (ArduPilot's semantics).
 """
 
@@ -79,9 +81,11 @@ def _finite(*vals) -> bool:
     return all(isinstance(v, (int, float)) and math.isfinite(v) for v in vals)
 
 
-def decode_local_ned(msg, position_m, yaw_rad: float, limits: Limits) -> tuple[GuidedTarget | None, str]:
+def decode_local_ned(msg, position_m, yaw_rad: float, limits: Limits,
+                     yaw_base_rad: float | None = None) -> tuple[GuidedTarget | None, str]:
     """(target, "") or (None, reason). position_m and yaw_rad: the vehicle's current pose
-    (world ENU), for offset and body frames."""
+    (world ENU), for offset and body frames; yaw_base_rad: what a body-frame yaw is relative to
+    (default yaw_rad)."""
     try:
         mask = int(msg.type_mask) & 0x0FFF
         frame = int(msg.coordinate_frame)
@@ -152,7 +156,8 @@ def decode_local_ned(msg, position_m, yaw_rad: float, limits: Limits) -> tuple[G
     yaw_t = rate_t = None
     if use_yaw:
         yaw_enu = -yaw if body else frames.yaw_ned_to_enu(yaw)
-        yaw_t = wrap_pi(yaw_rad + yaw_enu) if body else yaw_enu
+        base = yaw_rad if yaw_base_rad is None else yaw_base_rad
+        yaw_t = wrap_pi(base + yaw_enu) if body else yaw_enu
     elif use_rate:
         rate_t = -yaw_rate  # about down -> about up
         if abs(rate_t) > limits.max_yaw_rate_radps:

@@ -100,7 +100,7 @@ def bba_time():
 
 @pytest.mark.parametrize("task,kind,at", [("air-water", "nan", 30), ("air-water", "raise", 30),
                                           ("air-water", "range", 30), ("air-water", "shape", 30),
-                                          ("water-air", "nan", 40)])
+                                          ("water-air", "nan", 16)])
 def test_policy_fails_mid_mission_the_bba_takes_over_and_arrives(goal_policy, bba_time, task, kind, at):
     faulty = FaultyPolicy(load_policy(goal_policy), kind, after=at)
     sp = SupervisedPolicy(faulty)
@@ -109,9 +109,13 @@ def test_policy_fails_mid_mission_the_bba_takes_over_and_arrives(goal_policy, bb
     print(f"\n{task} {kind}@{at}: {'arrived' if r['info']['arrived'] else 'FAILED'} in {r['t_s']:.1f} s "
           f"({r['steps']} steps; BBA alone {bba_time[task]:.1f} s); distance {r['dist'][0]:.2f} m at the start, "
           f"{r['dist'][at]:.2f} m at the fault; switches: {[str(x) for x in s]}")
-    # the policy flew every step before the fault, and made headway
+    # the policy flew every step before the fault, and made headway: at least half of what the
+    # action's 0.25 m/s could give in those steps (0.75 m at step 30). The water-air fault comes at
+    # step 16, while climbing out: with yaw that works underwater the toy policy's turn towards the
+    # target brings a column within the supervisor's 0.8 m margin at step 17 (a hand-over for
+    # collision_imminent, which is not what this test is about)
     assert r["modes"][:at] == ["policy"] * at
-    assert r["dist"][at] < r["dist"][0] - 0.7
+    assert r["dist"][at] < r["dist"][0] - 0.5 * at * ob.STEP_S * ob.MAX_FORWARD_MPS
     # on the faulty step itself the BBA flew, and the policy never came back
     assert len(s) == 1 and (s[0].step, s[0].from_mode, s[0].to_mode) == (at, "policy", "bba")
     assert s[0].reasons[0].startswith("policy_invalid")

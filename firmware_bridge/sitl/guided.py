@@ -78,7 +78,11 @@ def handle_set_position_target(ap, msg) -> None:
     if not ap.guided_armed():
         ap.stats.rejected += 1
         return
-    tgt, reason = decode_local_ned(msg, ap.sim.d.qpos[0:3].copy(), ap.yaw(), limits(ap.params.bridge))
+    yaw = ap.yaw()
+    # a body-frame yaw is relative to the yaw target (ArduPilot's relative yaw; the env's
+    # yaw change does the same): a turn not finished within the last step is carried on
+    tgt, reason = decode_local_ned(msg, ap.sim.d.qpos[0:3].copy(), yaw, limits(ap.params.bridge),
+                                   yaw_base_rad=ap.controller.yaw_base_rad(yaw))
     if tgt is None:
         ap.stats.rejected += 1
         return

@@ -44,6 +44,7 @@ class BbaParams:
     vertical_gain: float = 0.8  # vertical speed = gain x altitude error (clipped to 0.25 m/s)
     align_deg: float = 25.0  # go forward only when the heading error is below this
     over_target_m: float = 0.25  # horizontal distance that counts as "above the target"
+    approach_gain_ps: float = 0.8  # forward speed at most this x the horizontal distance left (1/s)
     surface_margin_m: float = 0.4  # climb this far above the surface before flying on
     # glide (off in the paper's BBA): vertical decisions from the observation alone, without
     # the altitude, so that a learner that sees only the observation can imitate them. Far
@@ -103,8 +104,16 @@ class BBA:
         forward, yaw_change = 0.0, float(np.clip(p.yaw_gain * heading_err, -ob.MAX_YAW_STEP_RAD, ob.MAX_YAW_STEP_RAD))
         if move_horizontally and horiz > 0.05:
             forward, yaw_change = self._horizontal(ranges, self._angles[sensor], heading_err, horiz)
+            # over the last metre, slow with the distance left: the vehicle (which now makes its
+            # full 0.25 m/s in water too) stops at the target instead of past it
+            forward = min(forward, p.approach_gain_ps * horiz)
         else:
             self.following = 0
+            # A vertical manoeuvre (climbing out, or going straight down over the target) needs no
+            # heading, and a turn in place costs: underwater it sweeps the sonar's 90 deg cone onto
+            # structures beside the vehicle (the task counts a range under 0.5 m as a collision),
+            # and over a target almost straight below, the heading error is noise. Hold the heading.
+            yaw_change = 0.0
         cmd = ob.VelocityCommand(forward_mps=forward, vertical_mps=vertical, yaw_change_rad=yaw_change)
         return ob.unscale_command(cmd).astype(np.float32)
 
