@@ -30,13 +30,13 @@ def _fly(port: int, *extra: str, env=None, wrapper: str | None = None, timeout=1
     return subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout, env=env)
 
 
-def test_fly_mission_env1_air_water_reaches_target_and_matches_in_process(tmp_path):
+def test_fly_mission_env1_air_water_reaches_target_and_matches_in_process(tmp_path, policy="bba"):
     sitl = Sitl("--summary-json", str(tmp_path / "sitl.json"), speedup="30")
     try:
         out = tmp_path / "mission.json"
         trace = tmp_path / "trace.npz"
         tlog = tmp_path / "fly.tlog"
-        r = _fly(sitl.port, "--policy", "bba", "--scenario", "env1", "--task", "air-water", "--json", str(out),
+        r = _fly(sitl.port, "--policy", policy, "--scenario", "env1", "--task", "air-water", "--json", str(out),
                  "--trace", str(trace), "--tlog", str(tlog))
         assert r.returncode == 0, r.stderr[-3000:]
         m = json.loads(out.read_text())
@@ -63,9 +63,9 @@ def test_fly_mission_env1_air_water_reaches_target_and_matches_in_process(tmp_pa
 
     from huauv_stack.learn.evaluation import run_trial
 
-    inproc = run_trial("bba", "env1", "air-water", 0, "ekf")
+    inproc = run_trial(policy, "env1", "air-water", 0, "ekf")
     in_total = inproc.t_air_s + inproc.t_water_s
-    print(f"\nBBA env1 air-water  SITL via huauv fly: {m['outcome']}, t_air {m['t_air_s']:.1f} s, "
+    print(f"\n{policy} env1 air-water  SITL via huauv fly: {m['outcome']}, t_air {m['t_air_s']:.1f} s, "
           f"t_water {m['t_water_s']:.1f} s, {m['steps']} steps, {m['wall_s']:.1f} s wall\n"
           f"                    in-process (ekf):   {'arrived' if inproc.success else 'failed'}, "
           f"t_air {inproc.t_air_s:.1f} s, t_water {inproc.t_water_s:.1f} s, {inproc.steps} steps")
@@ -73,6 +73,27 @@ def test_fly_mission_env1_air_water_reaches_target_and_matches_in_process(tmp_pa
     # same policy, same task, same EKF; the in-process trial has wind, the SITL none, and the
     # observation goes through MAVLink's quantisation: the mission times agree to 15 %
     assert abs(sitl_total - in_total) <= 0.15 * in_total
+
+
+def test_fly_bba_glide_flies_the_glide_variant(tmp_path):
+    """`--policy bba-glide` flies the glide variant itself under the supervisor (it used to crash,
+    then to fly the supervisor's default fallback, the paper's BBA: 47 s where the glide takes 24)."""
+    sitl = Sitl(speedup="30")
+    try:
+        out = tmp_path / "mission.json"
+        r = _fly(sitl.port, "--policy", "bba-glide", "--scenario", "env1", "--task", "air-water", "--json", str(out))
+        assert r.returncode == 0, r.stderr[-3000:]
+        m = json.loads(out.read_text())
+    finally:
+        sitl.close()
+    from huauv_stack.learn.evaluation import run_trial
+
+    paper = run_trial("bba", "env1", "air-water", 0, "ekf")
+    total = m["t_air_s"] + m["t_water_s"]
+    print(f"\nbba-glide over MAVLink: {m['outcome']} in {total:.1f} s; the paper's BBA in process "
+          f"{paper.t_air_s + paper.t_water_s:.1f} s")
+    assert m["outcome"] == "arrived" and m["policy"] == "bba-glide"
+    assert total < 0.85 * (paper.t_air_s + paper.t_water_s)  # the glide, not the paper's BBA
 
 
 def test_fly_ctrl_c_leaves_the_vehicle_holding(tmp_path):

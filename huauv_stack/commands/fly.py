@@ -138,7 +138,10 @@ def run(args) -> int:
             params = SupervisorParams().with_overrides(args.supervisor_param)
         except ValueError as err:
             raise UserError(f"--supervisor-param: {err}") from None
-        supervised = SupervisedPolicy(policy.policy if policy.learned else None, params)
+        # a learned policy flies with the paper's BBA as its fallback; a BBA spec (bba, bba-glide)
+        # is itself what flies, under the same checks and failsafe
+        supervised = (SupervisedPolicy(policy.policy, params) if policy.learned
+                      else SupervisedPolicy(None, params, bba=policy.policy))
     link_timeout = 3.0 if args.link_timeout is None else args.link_timeout
     tlog = tlog_given or default_file("fly", ".tlog")  # never unasked into the current folder
     decoder = DecoderConfig(baro_sigma_m=noise.baro.sigma_m, depth_sigma_m=noise.depth.sigma_m)
