@@ -10,14 +10,14 @@ import sys
 from test_sitl import ROOT
 
 
-def _demo(tmp_path, policy: str) -> subprocess.CompletedProcess:
+def _demo(tmp_path, policy: str, *extra: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "huauv_stack.cli", "demo", "--out", str(tmp_path), "--speedup", "max",
-                           "--policy", policy], cwd=ROOT, capture_output=True, text=True, timeout=300)
+                           "--policy", policy, *extra], cwd=ROOT, capture_output=True, text=True, timeout=300)
 
 
 def test_demo_flies_both_legs(tmp_path):
     # the machinery with the BBA (the bundled policy's own quality is the evaluation's to show)
-    r = _demo(tmp_path, "bba")
+    r = _demo(tmp_path, "bba", "--require-arrival")  # exit 1 if a leg missed its target
     assert r.returncode == 0, (r.stdout + r.stderr)[-3000:]
     assert "2/2 legs reached the target" in r.stdout
     for leg in ("leg1_air-water", "leg2_water-air"):
@@ -39,7 +39,7 @@ def test_demo_says_who_flew(tmp_path):
     the BBA add up to the leg's steps, every hand-over to the BBA has its reasons, and the lines
     printed say the same numbers as demo.json."""
     r = _demo(tmp_path, "bundled:sac-lstm")
-    assert r.returncode in (0, 1) and "Traceback" not in r.stderr, (r.stdout + r.stderr)[-3000:]
+    assert r.returncode == 0 and "Traceback" not in r.stderr, (r.stdout + r.stderr)[-3000:]  # it ran
     demo = json.loads((tmp_path / "demo.json").read_text())
     assert demo["learned"] and demo["legs"] >= 1
     for leg in demo["per_leg"]:

@@ -8,6 +8,9 @@ learned policy flew and how many the BBA, and why it took over; each plot colour
 who flew it and marks the hand-overs.
 
 The policy is the bundled SAC-LSTM when it is bundled, else the behaviour-based navigator (BBA).
+A demo that ran exits 0 whatever the legs' outcomes (its lines and demo.json say them);
+--require-arrival makes a missed target exit 1, for scripts. Broken machinery (the SITL exits,
+the navigator writes no summary) is an error, exit 2.
 The SITL runs --speedup 10 in lockstep by default (the flight is the same at any speed; --speedup
 1 shows it in real time).
 """
@@ -37,6 +40,9 @@ def add_parser(sub) -> None:
     p.add_argument("--speedup", default="10", help="SITL speed (1 = real time, 'max'); lockstep when not 1")
     p.add_argument("--out", default="out/demo", help="folder for the plots, tlogs and summaries")
     p.add_argument("--seed", type=int, default=0, help="the SITL's seed (wind and sensor noise)")
+    p.add_argument("--require-arrival", action="store_true",
+                   help="exit 1 unless both legs reach their targets (by default a demo that ran exits 0 and "
+                        "its summary says how each leg ended)")
     p.set_defaults(func=run)
 
 
@@ -189,4 +195,4 @@ def run(args) -> int:
         who = f"{policy} flew {tot['bba']} of {flown} steps (no learned policy)"
     print(f"huauv demo: {summary['legs_arrived']}/2 legs reached the target in {wall:.1f} s wall; {who}; "
           f"plots: {', '.join(str(p) for p in plots) or 'none'}; summaries in {out}/ (demo.json)")
-    return 0 if ok else 1
+    return 1 if args.require_arrival and not ok else 0
