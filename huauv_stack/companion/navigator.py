@@ -11,12 +11,11 @@ real vehicles look the same to it):
     OBSTACLE_DISTANCE -> the 20 ranges;  + the previous action  -> the 26-d observation
     policy.act(obs) -> (forward, vertical, yaw change) -> VehicleLink.send_body_velocity (FLU;
     the link encodes SET_POSITION_TARGET_LOCAL_NED, MAV_FRAME_BODY_NED) with the yaw change,
-    stamped with the vehicle time it answers. The yaw change goes as a yaw relative to the current heading
-    (type_mask 0x09C7), which is exactly what the env does (yaw target = yaw + change); with
-    --yaw rate it goes as a yaw rate change / 0.2 s (0x05C7). The controller limits its yaw
-    reference to 1 rad/s, which a 1.25 rad/s rate command exceeds, and a rate reference runs
-    ahead of the measured heading: BBA on env1 air-water took 34.6 s with angle, 46.2 s with rate
-    (33.5 s in-process).
+    stamped with the vehicle time it answers. The yaw change goes as a body-frame yaw (type_mask
+    0x09C7), which the autopilot adds to its yaw target (ArduPilot's relative yaw), exactly what
+    the env does with the controller's yaw reference, so a turn not finished within a step is
+    carried on; with --yaw rate it goes as a yaw rate change / 0.2 s (0x05C7). The yaw limits
+    (the controller's CTL_*_YAWR_MAX, the bridge's GUID_YAWR_MAX) are the action's 1.25 rad/s.
 
 The supervisor (huauv_stack/companion/supervisor.py, docs/supervisor.md; on by default, --no-supervisor
 turns it off) sits between the policy and the setpoint: it hands the vehicle to the BBA when the
