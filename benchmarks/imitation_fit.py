@@ -21,7 +21,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from huauv_stack.learn.agents import load_policy  # noqa: E402
+from huauv_stack.companion.policy import load_policy  # noqa: E402
 from huauv_stack.learn.agents.common import ReplayBuffer, torch_load  # noqa: E402
 from huauv_stack.learn.trainer import CHECKPOINT, DEMO_EPISODE_BASE  # noqa: E402
 

@@ -25,7 +25,7 @@ import numpy as np
 import torch
 
 import huauv_stack.learn.env  # noqa: F401  registers huauv/Nav-v0
-from huauv_stack.learn.agents import load_policy
+from huauv_stack.companion.policy import load_policy
 from huauv_stack.learn.trainer import RunSpec, train
 
 torch.set_num_threads(1)

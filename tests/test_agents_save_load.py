@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 import torch
 
-from huauv_stack.companion.policy import POLICY_FILE
-from huauv_stack.learn.agents import algo_module, load_policy, make_agent
+from huauv_stack.companion.policy import POLICY_FILE, load_policy
+from huauv_stack.learn.agents import algo_module, make_agent
 from huauv_stack.learn.agents.common import ReplayBuffer, atomic_torch_save, atomic_write_bytes, save_policy, torch_load
 
 torch.set_num_threads(1)

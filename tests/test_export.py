@@ -17,7 +17,8 @@ import torch
 
 from huauv_stack.companion import observation as ob
 from huauv_stack.companion.onnx_policy import OnnxPolicy
-from huauv_stack.learn.agents import algo_module, load_policy, make_agent
+from huauv_stack.companion.policy import load_policy
+from huauv_stack.learn.agents import algo_module, make_agent
 from huauv_stack.learn.agents.common import ReplayBuffer
 from huauv_stack.learn.export import export_onnx, load_source
 

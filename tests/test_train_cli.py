@@ -11,7 +11,8 @@ import pytest
 import torch
 
 from huauv_stack.cli import main
-from huauv_stack.learn.agents import ALGOS, algo_module, load_policy
+from huauv_stack.companion.policy import load_policy
+from huauv_stack.learn.agents import ALGOS, algo_module
 from huauv_stack.learn.agents.common import torch_load
 
 torch.set_num_threads(1)

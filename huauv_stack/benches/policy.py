@@ -39,7 +39,8 @@ def run(quick: bool = False) -> dict:
 
     from huauv_stack.companion import observation as ob
     from huauv_stack.companion.onnx_policy import OnnxPolicy
-    from huauv_stack.learn.agents import load_policy, make_agent
+    from huauv_stack.companion.policy import load_policy
+    from huauv_stack.learn.agents import make_agent
     from huauv_stack.learn.export import export_onnx, load_source
 
     torch.set_num_threads(1)

@@ -2,19 +2,18 @@
 work's MLP baselines DDPG-MLP and SAC-MLP, on shared machinery (common.py: replay buffer with
 sequence sampling, target updates, atomic save/load; base.py: acting, batching, state).
 
-Importing this package imports numpy only; `load_policy` gives a numpy policy for evaluation
-and for the companion computer. make_agent() and the algorithm modules need torch.
+Importing this package imports numpy only; make_agent() and the algorithm modules need torch.
+A trained policy is loaded by the companion's loader (huauv_stack/companion/policy.py,
+huauv_stack/companion/loader.py), not from here: one way to load a policy (docs/design.md).
 """
 
 from __future__ import annotations
 
 from types import ModuleType
 
-from huauv_stack.companion.policy import Policy, load_policy
-
 ALGOS = ("td3-lstm", "sac-lstm", "ddpg-mlp", "sac-mlp")
 
-__all__ = ["ALGOS", "Policy", "algo_module", "load_policy", "make_agent"]
+__all__ = ["ALGOS", "algo_module", "make_agent"]
 
 
 def algo_module(name: str) -> ModuleType:
