@@ -98,23 +98,27 @@ def test_fly_mission_time_matches_in_process(tmp_path):
 
 def test_fly_bba_glide_flies_the_glide_variant(tmp_path):
     """`--policy bba-glide` flies the glide variant itself under the supervisor (it used to crash,
-    then to fly the supervisor's default fallback, the paper's BBA: 47 s where the glide takes 24)."""
+    then to fly the supervisor's default fallback, the paper's BBA). Told apart by the path, not
+    the time (SITL mission times scatter, docs in test_fly_mission_time_matches_in_process): the
+    paper's BBA holds its altitude until it is over the target and then goes straight down; the
+    glide descends on the way, so it is below 2 m (from 2.5 m) while still over 1 m away."""
     sitl = Sitl(speedup="30")
     try:
-        out = tmp_path / "mission.json"
-        r = _fly(sitl.port, "--policy", "bba-glide", "--scenario", "env1", "--task", "air-water", "--json", str(out))
+        out, trace = tmp_path / "mission.json", tmp_path / "trace.npz"
+        r = _fly(sitl.port, "--policy", "bba-glide", "--scenario", "env1", "--task", "air-water", "--json", str(out),
+                 "--trace", str(trace))
         assert r.returncode == 0, r.stderr[-3000:]
         m = json.loads(out.read_text())
     finally:
         sitl.close()
-    from huauv_stack.learn.evaluation import run_trial
-
-    paper = run_trial("bba", "env1", "air-water", 0, "ekf")
-    total = m["t_air_s"] + m["t_water_s"]
-    print(f"\nbba-glide over MAVLink: {m['outcome']} in {total:.1f} s; the paper's BBA in process "
-          f"{paper.t_air_s + paper.t_water_s:.1f} s")
+    tr = np.load(trace)["trace"]
+    ap = tr[:, 4:7]  # the autopilot's position (ground truth on the SITL), world ENU
+    horiz = np.hypot(ap[:, 0] - m["target"][0], ap[:, 1] - m["target"][1])
+    gliding = (horiz > 1.0) & (ap[:, 2] < 2.0)
+    print(f"\nbba-glide over MAVLink: {m['outcome']} in {m['t_air_s'] + m['t_water_s']:.1f} s; "
+          f"{int(gliding.sum())} steps below 2 m while over 1 m from the target")
     assert m["outcome"] == "arrived" and m["policy"] == "bba-glide"
-    assert total < 0.85 * (paper.t_air_s + paper.t_water_s)  # the glide, not the paper's BBA
+    assert gliding.any()
 
 
 def test_fly_ctrl_c_leaves_the_vehicle_holding(tmp_path):
