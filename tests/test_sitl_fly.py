@@ -54,9 +54,18 @@ def test_fly_mission_env1_air_water_reaches_target(tmp_path, policy="bba"):
     # the whole session is in the tlog: one stamped setpoint per step, the telemetry it used
     log = mavutil.mavlink_connection(str(tlog))
     counts: dict[str, int] = {}
+    ranges_us = -1
+    stale = []  # setpoints answered on ranges of another instant than their stamp
     while (msg := log.recv_match()) is not None:
         counts[msg.get_type()] = counts.get(msg.get_type(), 0) + 1
+        if msg.get_type() == "OBSTACLE_DISTANCE":
+            ranges_us = msg.time_usec
+        elif msg.get_type() == "SET_POSITION_TARGET_LOCAL_NED" and ranges_us != msg.time_boot_ms * 1000:
+            stale.append((msg.time_boot_ms, ranges_us))
     assert counts["SET_POSITION_TARGET_LOCAL_NED"] == m["steps"]
+    # the lockstep snapshot comes in the boundary's own datagram, before its LOCAL_POSITION_NED:
+    # every step saw the ranges of the instant it answers (deterministic, as in process)
+    assert not stale, stale[:5]
     assert counts["OBSTACLE_DISTANCE"] >= m["steps"] and counts["HIGHRES_IMU"] >= 40 * m["vehicle_s"]
     tr = np.load(trace)["trace"]
     assert len(tr) == m["steps"] + 1 and np.allclose(np.diff(tr[:, 0]), 0.2, atol=1e-6)  # a step per 0.2 s
@@ -81,12 +90,15 @@ def _sitl_mission_s(policy: str, out) -> float:
 @pytest.mark.slow
 def test_fly_mission_time_matches_in_process(tmp_path):
     """Same policy, same task, same EKF, over MAVLink and in process: the median mission times of
-    five missions each agree to 15 %. Outside `make test` (slow) because it is not reliable yet:
-    the SITL mission is not reproducible. Its pre-flight phase runs on the wall clock before
-    lockstep starts, so each mission begins at another vehicle time and noise draw, and since the
-    GUIDED yaw is relative to the yaw target (issue 12), the BBA's mission over MAVLink has
-    scattered from 37 to 86 s (five runs: 46.8, 47.0, 54.2, 69.6, 85.8 s) while the in-process
-    trials take 45.6-48.6 s. A determinism fix for the SITL is open work (issue 14's note)."""
+    five missions each agree to 15 %. Outside `make test` (slow: ten missions). The BBA's mission
+    over MAVLink used to scatter from 37 to 86 s (five runs: 46.8, 47.0, 54.2, 69.6, 85.8 s)
+    while the in-process trials take 45.6-48.6 s: the lockstep snapshot (OBSTACLE_DISTANCE of
+    the boundary instant) went out after the boundary's LOCAL_POSITION_NED, so the navigator
+    often answered on the 5 Hz stream's ranges, up to 0.18 s old, and its contour following
+    dithered. With the snapshot in the boundary's own datagram (streams.send_due), five runs
+    gave 45.0-48.8 s (median 46.2) against 45.6-48.6 s (46.8) in process. What still differs
+    from run to run is the noise draw: the pre-flight phase runs on the wall clock before
+    lockstep starts, so each mission begins at another vehicle time."""
     from huauv_stack.learn.evaluation import run_trial
 
     sitl = sorted(_sitl_mission_s("bba", tmp_path / f"m{i}.json") for i in range(5))

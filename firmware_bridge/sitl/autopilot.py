@@ -269,9 +269,7 @@ class SitlAutopilot:
                     t_wait0 = now
                     self.stats.lockstep_waits += 1
                     with self.link.batch():  # what the companion needs to answer this instant
-                        for mid in LOCKSTEP_SNAPSHOT:
-                            if self.sent_at.get(mid) != self.stats.ticks:
-                                streams.send_stream(self, mid)
+                        streams.send_snapshot(self)
                     hb_wall = now
                 elif now - hb_wall >= 1.0:  # a long wait: keep the link alive for ground stations
                     streams.send_stream(self, M.MAVLINK_MSG_ID_HEARTBEAT)
@@ -329,9 +327,11 @@ class SitlAutopilot:
         self._acct_wall = now
         self.sensors.collect(self.sim.drain_measurements())
         guided.check_landed(self)
+        # lockstep holds the sim here: the snapshot goes out with this tick's telemetry
+        at_boundary = self.lockstep.blocked(self.t, self.dt, now, self.guided_armed())
         with self.link.batch():  # this tick's telemetry: one datagram
             self.param_server.send_queued()
-            streams.send_due(self)
+            streams.send_due(self, LOCKSTEP_SNAPSHOT if at_boundary else ())
 
     # -- reporting -------------------------------------------------------------------------
     def summary(self) -> dict:

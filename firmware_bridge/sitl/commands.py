@@ -199,8 +199,17 @@ def arm(ap) -> None:
     ap.failsafe = False
     ap.setpoint = VelocitySetpoint(np.zeros(3))
     if ap.behaviour == modes.GUIDED:
-        ap.lockstep.engage(ap.t, ap.clock.monotonic())
+        _engage_lockstep(ap)
     ap.statustext(M.MAV_SEVERITY_INFO, "Arming motors")
+
+
+def _engage_lockstep(ap) -> None:
+    """Armed in GUIDED: lockstep waits here for the client's first stamp. The snapshot of this
+    instant goes out now, before the command's ACK, so a companion that answers as soon as the
+    ACK comes has this instant's ranges (not the 5 Hz stream's older ones)."""
+    ap.lockstep.engage(ap.t, ap.clock.monotonic())
+    if ap.lockstep.client is not None:
+        streams.send_snapshot(ap)
 
 
 def disarm(ap) -> None:
@@ -229,7 +238,7 @@ def set_behaviour(ap, req: modes.ModeRequest) -> None:
         ap.land_from_air = bool(pos[2] >= ap.water_z)
         ap.on_water = False
         if ap.guided_armed():
-            ap.lockstep.engage(ap.t, ap.clock.monotonic())
+            _engage_lockstep(ap)
         ap.statustext(M.MAV_SEVERITY_INFO, f"Mode {ap.mode_name}")
 
 

@@ -244,12 +244,13 @@ DEFAULT_RATES_HZ: dict[int, float] = {s.id: s.rate_hz for s in STREAMS}
 STREAM_NAMES: dict[int, str] = {s.id: s.name for s in STREAMS}
 
 
-def send_due(ap) -> None:
-    """The streams due at this tick (the chunking lands on every due tick), in table order."""
+def send_due(ap, also: tuple[int, ...] = ()) -> None:
+    """The streams due at this tick (the chunking lands on every due tick), and those in `also`
+    (the lockstep snapshot at a boundary), in table order: LOCAL_POSITION_NED last."""
     n = ap.stats.ticks
     for s in STREAMS:
         k = ap.intervals.get(s.id, 0)
-        if k and n % k == 0:
+        if (k and n % k == 0) or s.id in also:
             s.encode(ap, False)
             ap.sent_at[s.id] = n
 
@@ -258,11 +259,24 @@ def send_stream(ap, mid: int, forced: bool = False) -> None:
     BY_ID[mid].encode(ap, forced)
 
 
+def send_snapshot(ap) -> None:
+    """The lockstep snapshot of this instant, what of it has not gone out at this tick."""
+    n = ap.stats.ticks
+    for mid in LOCKSTEP_SNAPSHOT:
+        if ap.sent_at.get(mid) != n:
+            BY_ID[mid].encode(ap, False)
+            ap.sent_at[mid] = n
+
+
 def send_autopilot_version(ap) -> None:
     ap.mav.autopilot_version_send(CAPABILITIES, (0 << 24) | (1 << 16), 0, 0, 0, [0] * 8, [0] * 8, [0] * 8,
                                   0, 0, ap.cfg.sysid, [0] * 18)
 
 
-# what a companion waiting at a lockstep boundary needs of that instant (LOCAL_POSITION_NED last)
+# what a companion waiting at a lockstep boundary needs of that instant (LOCAL_POSITION_NED last).
+# Sent in the boundary tick's own datagram, before its LOCAL_POSITION_NED: a companion that
+# answers on that LOCAL_POSITION_NED has the ranges of the same instant, whatever the scheduling
+# (sent after it, they raced the answer: the navigator sometimes stepped on ranges up to 0.18 s
+# old, the 5 Hz stream's, and the mission was not reproducible).
 LOCKSTEP_SNAPSHOT = (M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_OBSTACLE_DISTANCE,
                      M.MAVLINK_MSG_ID_DISTANCE_SENSOR, M.MAVLINK_MSG_ID_LOCAL_POSITION_NED)
