@@ -1,7 +1,12 @@
-"""Choose a training run's policy by evaluation in its training scenario, and optionally
-install it as a bundled policy.
+"""Choose a training run's policy by evaluation in its training scenario or on the validation
+suite, and optionally install it as a bundled policy.
 
     .venv/bin/python benchmarks/select_checkpoint.py RUN [RUN ...] [--trials 30] [--install NAME]
+    .venv/bin/python benchmarks/select_checkpoint.py RUN/seed_* --suite validation --last 3 --install NAME
+
+With --suite validation every snapshot flies every scenario of the validation suite, both tasks,
+--trials-per-scenario trials each (docs/scenarios.md): the selection of issue 16, across seeds
+and checkpoints, that never looks at env2 or the test suite.
 
 Every snapshot RUN/policies/episode_NNNNN.npz (one per checkpoint, see huauv train) runs
 --trials trials of the air-water and water-air tasks of --scenario (default env1, where the
@@ -33,6 +38,20 @@ BUNDLED = ROOT / "huauv_stack" / "bundled"
 TASKS = ("air-water", "water-air")
 
 
+def evaluate_suite(policy: Path, suite_name: str, files: list[Path], trials: int, seed: int, workers: int) -> dict:
+    from huauv_stack.learn.evaluation import run_suite
+
+    res = run_suite(str(policy), suite_name, files, trials_per_scenario=trials, seed=seed, localization="ekf",
+                    workers=workers, progress=True)
+    aw = [r for r in res["rows"] if r["task"] == "air-water" and r["successes"]]
+    aw_time = (sum((r["t_air_mean"] + r["t_water_mean"]) * r["successes"] for r in aw)
+               / sum(r["successes"] for r in aw)) if aw else None
+    return {"policy": str(policy.relative_to(ROOT) if policy.is_relative_to(ROOT) else policy),
+            "successes": res["successes"], "trials": res["trials"],
+            **{t: res["by_task"][t]["successes"] for t in TASKS},
+            "aw_time_s": round(aw_time, 2) if aw_time else None, "mean_time_s": res["t_mission_mean"]}
+
+
 def evaluate(policy: Path, scenario: str, trials: int, seed: int, workers: int) -> dict:
     rows = {t: run_row(str(policy), scenario, t, trials=trials, seed=seed, localization="ekf", workers=workers,
                        progress=False)[0] for t in TASKS}
@@ -53,16 +72,29 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=1, help="evaluation seed (default 1; Table I uses 0)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--last", type=int, default=0, help="only the last N snapshots of each run (default all)")
+    ap.add_argument("--suite", choices=("validation",), help="select on this generated suite instead of --scenario")
+    ap.add_argument("--trials-per-scenario", type=int, default=1, help="with --suite (default 1)")
     ap.add_argument("--install", metavar="NAME", help="install the best as huauv_stack/bundled/NAME")
     ap.add_argument("--install-dir", type=Path, default=BUNDLED, help="where --install puts NAME (default the bundle)")
     args = ap.parse_args()
     results = []
+    files: list[Path] = []
+    if args.suite:
+        import tempfile
+
+        from huauv_stack.learn.evaluation import write_suite_scenarios
+
+        files = write_suite_scenarios(args.suite, Path(tempfile.mkdtemp(prefix="huauv-select-")))
     for run in args.runs:
         snaps = sorted((run / "policies").glob("episode_*.npz"))
         if not snaps:
             ap.error(f"{run}: no policies/episode_*.npz snapshots (is it a huauv train run folder?)")
         for snap in snaps[-args.last:] if args.last else snaps:
-            r = evaluate(snap.resolve(), args.scenario, args.trials, args.seed, args.workers)
+            if args.suite:
+                r = evaluate_suite(snap.resolve(), args.suite, files, args.trials_per_scenario, args.seed,
+                                   args.workers)
+            else:
+                r = evaluate(snap.resolve(), args.scenario, args.trials, args.seed, args.workers)
             r["run"] = str(run)
             results.append(r)
             print(json.dumps(r), flush=True)
@@ -77,6 +109,12 @@ def main() -> int:
     if args.install:
         install(best, Path(best["run"]), args, table)
     return 0
+
+
+def files_of(args) -> list:
+    from sim.generator import suite
+
+    return list(suite(args.suite).seeds)
 
 
 def install(best: dict, run: Path, args, table: str) -> None:
@@ -95,12 +133,17 @@ def install(best: dict, run: Path, args, table: str) -> None:
             argv[i] = str((dest / "train.toml").relative_to(ROOT))
         (dest / "COMMAND").write_text(" ".join(argv) + "\n")
     where = [] if args.install_dir.resolve() == BUNDLED else ["--install-dir", str(args.install_dir)]
-    cmd = " ".join(["python benchmarks/select_checkpoint.py", *map(str, args.runs), "--scenario", args.scenario,
-                    "--trials", str(args.trials), "--seed", str(args.seed),
+    where_from = (["--suite", args.suite, "--trials-per-scenario", str(args.trials_per_scenario)] if args.suite
+                  else ["--scenario", args.scenario, "--trials", str(args.trials)])
+    cmd = " ".join(["python benchmarks/select_checkpoint.py", *map(str, args.runs), *where_from,
+                    "--seed", str(args.seed),
                     *(["--last", str(args.last)] if args.last else []), "--install", args.install, *where])
+    what = (f"the {args.suite} suite ({len(files_of(args))} scenarios x both tasks, {args.trials_per_scenario} trial "
+            "each; env2 and the test suite are never looked at)" if args.suite
+            else f"{args.scenario} only, {args.trials} trials per task")
     (dest / "SELECTION.md").write_text(
-        f"# How this policy was chosen\n\n```sh\n{cmd}\n```\n\n{args.scenario} only, evaluation seed {args.seed} "
-        f"(the tables use seed 0), {args.trials} trials per task, EKF in the loop:\n\n```\n{table}\n```\n")
+        f"# How this policy was chosen\n\n```sh\n{cmd}\n```\n\n{what}, evaluation seed {args.seed} "
+        f"(the tables use seed 0), EKF in the loop:\n\n```\n{table}\n```\n")
     print(f"installed {best['policy']} as {args.install} in {dest.parent}")
 
 
