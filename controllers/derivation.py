@@ -36,17 +36,26 @@ Two functions, both SX (straight-line code, no branches that depend on data exce
        same as controllers.rotation.yaw_of_quat.
     8. Allocation (below) to signed rotor speeds with each rotor's medium.
 
-`huauv_allocate(T, tau[3], wet[4], P) -> (w[4], f[4], wrench[4], rp_scale, yaw_scale, thrust_sat)`
+`huauv_allocate(T, tau[3], wet[4], v_axial[4], P)`
+`    -> (w[4], f[4], wrench[4], rp_scale, yaw_scale, thrust_sat)`
     Thrust and torques to rotor speeds through M^-1 (M = dynamics.allocation_matrix), with
-    per-rotor thrust bounds [f_min_i, f_max_i] of the medium each rotor is in. Priorities,
-    highest first: roll/pitch torque > collective thrust > yaw torque.
+    per-rotor thrust bounds [f_min_i, f_max_i] of the medium each rotor is in and of its axial
+    inflow v_axial_i (the thrust at the speed limits with inflow, dynamics.rotor_thrust, within
+    the static bounds). Priorities, highest first: roll/pitch torque > collective thrust > yaw
+    torque.
       a. roll/pitch: the largest scale alpha in [0, 1] of the roll/pitch part for which some
          collective fits all rotor bounds (closed form over rotor pairs);
       b. thrust: the demanded collective clamped to the range that keeps those rotors in
          bounds (thrust is changed only when roll/pitch would otherwise not fit);
       c. yaw: the largest scale beta in [0, 1] of the yaw part that keeps every rotor in
          bounds with the thrust of b: yaw gives way first ("thrust priority over yaw").
-    Then w_i = sign(f_i) sqrt(|f_i| / k_f(rho_i)), clamped to the rotor's speed limits.
+    Then w_i is the rotor speed whose thrust with inflow, k_f(rho_i) (w|w| - k_T |w| V_a,i)
+    (the propeller model of sim.medium.rotor_thrust, K_T linear in the advance ratio), is f_i:
+    the root of that quadratic (dynamics.rotor_speed_for_thrust; sign(f_i) sqrt(|f_i| / k_f)
+    at V_a = 0), clamped to the rotor's speed limits. In ctrl_step V_a,i is the body-z
+    component of the reference velocity plus omega x r_i at the hub with the measured rates.
+    Where f_i < 0 the prop runs astern and gives prop_reverse_ratio (65 %) of the ahead thrust
+    at the same |w|, as in the sim: the quadratic is solved with that k_f.
 """
 
 from __future__ import annotations
@@ -111,9 +120,16 @@ def _wrap(a):
     return ca.atan2(ca.sin(a), ca.cos(a))
 
 
-def allocate(T, tau, wet, P):
+def allocate(T, tau, wet, v_axial, P):
     """Symbolic allocation; see the module docstring."""
-    kf, w_min, w_max, f_min, f_max = dyn.rotor_medium(wet, P)
+    kf, w_min, w_max, f_min0, f_max0 = dyn.rotor_medium(wet, P)
+    # the thrust bounds with inflow: T(w_max, V_a) and T(w_min, V_a) (k_f w_max^2 = f_max0),
+    # kept on their side of zero (zero thrust is always there, at w = 0) and within the static
+    # bounds (the ESC's limit: inflow that helps is not used to exceed the static thrust)
+    k = dyn.VEHICLE_LAYOUT.unpack(P)["prop_k_thrust"]
+    f_max = _clamp(f_max0 - kf * k * w_max * v_axial, 0, f_max0)
+    eta = dyn.VEHICLE_LAYOUT.unpack(P)["prop_reverse_ratio"]  # f_min0 is astern: eta k_f w_min^2
+    f_min = _clamp(f_min0 - eta * kf * k * ca.fabs(w_min) * v_axial, f_min0, 0)
     Minv = ca.inv(dyn.allocation_matrix(P))
     c = Minv[:, 0]  # per-rotor share of the collective
     r = Minv[:, 1:3] @ tau[0:2]  # roll/pitch part
@@ -149,9 +165,9 @@ def allocate(T, tau, wet, P):
     beta = _clamp(beta, 0.0, 1.0)
     f = _clamp(f0 + beta * y, f_min, f_max)
 
-    w = ca.sign(f) * ca.sqrt(ca.fabs(f) / kf)
+    w = dyn.rotor_speed_for_thrust(f, wet, v_axial, P)
     w = _clamp(w, w_min, w_max)
-    thrust, _ = dyn.rotor_thrust(w, wet, P)
+    thrust, _ = dyn.rotor_thrust(w, wet, P, v_axial)
     wrench = dyn.allocation_matrix(P) @ thrust
     thrust_sat = ca.if_else(ca.fabs(T_ok - T) > 1e-9 * (1 + ca.fabs(T)), 1, 0)
     return w, thrust, wrench, alpha, beta, thrust_sat
@@ -265,8 +281,13 @@ def ctrl_step(x, sp, mem, g, P):
     tau = -kR * e_R - kw * e_w + ca.cross(w, j_eff * w) - t_buoy - t_damp_ref
     T = ca.dot(F_lim, b3)
 
-    # 8. allocation
-    w_cmd, f_rot, wrench, alpha, beta, thrust_sat = allocate(T, tau, wet, P)
+    # 8. allocation, with each rotor's axial inflow at the reference velocity (fed forward as
+    # the drag is: the thrust lost to inflow at the commanded speed is made up, while a
+    # departure from it keeps the propeller's own damping; the controller knows no wind or
+    # current, so inverting at the measured velocity would cancel that damping and leave the
+    # gusts' forcing) and the measured body rates (omega x r at each hub)
+    v_axial = dyn.rotor_axial_inflow(R, v_ref, w, P)
+    w_cmd, f_rot, wrench, alpha, beta, thrust_sat = allocate(T, tau, wet, v_axial, P)
 
     mem_next = ca.vertcat(p_ref, v_ref, yaw_ref, water, sign, i_f, tilt_limited)
     tilt_cmd = ca.acos(_clamp(b3d[2], -1, 1))
@@ -295,10 +316,11 @@ def build_controller_functions() -> dict[str, ca.Function]:
     T = ca.SX.sym("T")
     tau = ca.SX.sym("tau", 3)
     wet = ca.SX.sym("wet", 4)
-    outs = allocate(T, tau, wet, P)
+    v_axial = ca.SX.sym("v_axial", 4)
+    outs = allocate(T, tau, wet, v_axial, P)
     alloc = ca.Function(
-        "huauv_allocate", [T, tau, wet, P], list(outs),
-        ["T", "tau", "wet", "P"], ["w", "f", "wrench", "rp_scale", "yaw_scale", "thrust_sat"],
+        "huauv_allocate", [T, tau, wet, v_axial, P], list(outs),
+        ["T", "tau", "wet", "v_axial", "P"], ["w", "f", "wrench", "rp_scale", "yaw_scale", "thrust_sat"],
     )
     return {"huauv_ctrl_step": step, "huauv_allocate": alloc}
 

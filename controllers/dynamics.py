@@ -13,6 +13,11 @@ Functions (all `casadi.Function`, SX, documented by their input/output names):
 - `rotor_thrust_fn`  (w[4], wet[4], P) -> (thrust[4] N, reaction[4] N m)
     thrust_i = k_f(rho_i) w_i |w_i| along body +z at the hub; reaction about body z is
     -spin_i * km * thrust_i. rho_i is water when wet_i = 1, air when 0 (linear in between).
+    This is the static (zero-inflow) thrust.
+- `rotor_thrust_inflow_fn` (w[4], wet[4], v_axial[4], P) -> (thrust[4] N, reaction[4] N m)
+    With the axial inflow V_a: thrust_i = k_f(rho_i) (w_i|w_i| - k_T |w_i| V_a,i), the linear
+    K_T(J) of sim.medium.rotor_thrust (docs/physics.md, "Propellers"), times the astern ratio
+    (prop_reverse_ratio) where the thrust is reversed, as in the sim.
 - `allocation_matrix_fn` (P) -> (M[4x4])
     [T, tau_x, tau_y, tau_z] = M @ thrust. The rotor axes are parallel, so M depends on the
     geometry only, not on the medium: the medium enters through k_f(rho_i) and the limits.
@@ -22,10 +27,12 @@ Functions (all `casadi.Function`, SX, documented by their input/output names):
     Gravity, buoyancy s * B at the centre of buoyancy, linear + quadratic drag and angular
     damping blended (1 - s) air + s water, on the velocity relative to the medium in body axes.
 - `state_derivative_fn` (x[13], w[4], wet[4], s, v_medium[3], P) -> (xdot[13])
-    x = (p[3], v[3], q[4], omega[3]). Rigid body with added mass and added inertia scaled by the
-    submerged fraction s: a_body = (m + s m_a)^-1 F_body, (J + s J_a) omega_dot = tau - omega x
-    (J + s J_a) omega. Munk moment and added-mass Coriolis terms are neglected (slow vehicle);
-    the motor lag is not in the state (the sim models it).
+    x = (p[3], v[3], q[4], omega[3]). Thrust with each rotor's axial inflow (rotor_thrust with
+    rotor_axial_inflow of the velocity relative to the medium). Rigid body with added mass and
+    added inertia scaled by the submerged fraction s: a_body = (m + s m_a)^-1 F_body,
+    (J + s J_a) omega_dot = tau - omega x (J + s J_a) omega. Munk moment and added-mass
+    Coriolis terms are neglected (slow vehicle); the motor lag is not in the state (the sim
+    models it).
 
 The same sub-expressions (`quat_to_rot`, `rotor_thrust`, `medium_wrench`, ...) are what the
 controller derivation in `controllers.derivation` uses for its feed-forward.
@@ -73,6 +80,8 @@ VEHICLE_LAYOUT = Layout(
         ("water_quad", 3),
         ("water_ang_lin", 3),
         ("water_ang_quad", 3),
+        ("prop_k_thrust", 1),  # s/m: thrust k_f(rho) (w|w| - k |w| V_a), medium.rotor_thrust
+        ("prop_reverse_ratio", 1),  # astern thrust / ahead at the same |w| (medium.rotor_thrust)
     )
 )
 
@@ -104,6 +113,8 @@ def vehicle_vector(p: VehicleParams = DEFAULT_VEHICLE) -> np.ndarray:
         "water_quad": list(p.water_drag.quad_ns2pm2),
         "water_ang_lin": list(p.water_drag.ang_lin_nmsprad),
         "water_ang_quad": list(p.water_drag.ang_quad_nms2prad2),
+        "prop_k_thrust": [p.prop_inflow_gains()[0]],
+        "prop_reverse_ratio": [p.prop_reverse_ratio],
     }
     out = []
     for name, n in VEHICLE_LAYOUT.fields:
@@ -168,17 +179,47 @@ def rotor_medium(wet, P):
     w_max = ca.sqrt(f_max / kf)
     f_min_water = V["kf_water"] * V["w_min_water"] * ca.fabs(V["w_min_water"])
     f_min_air = V["kf_air"] * V["w_min_air"] * ca.fabs(V["w_min_air"])
-    f_min = ca.if_else(wet >= 0.5, ca.fmax(f_min_water, -f_max), ca.fmax(f_min_air, -f_max))
-    w_min = -ca.sqrt(-f_min / kf)
-    return kf, w_min, w_max, f_min, f_max
+    f_min_ahead = ca.if_else(wet >= 0.5, ca.fmax(f_min_water, -f_max), ca.fmax(f_min_air, -f_max))
+    w_min = -ca.sqrt(-f_min_ahead / kf)
+    # run astern the prop gives prop_reverse_ratio of its ahead thrust at the same |w|
+    return kf, w_min, w_max, V["prop_reverse_ratio"] * f_min_ahead, f_max
 
 
-def rotor_thrust(w, wet, P):
+def rotor_thrust(w, wet, P, v_axial=None):
+    """Per-rotor thrust k_f(rho) (w|w| - k_T |w| V_a) (the open-water K_T(J) = K_T0 (1 - J/J_T0)
+    of sim.medium.rotor_thrust; V_a = 0 when not given) and its reaction about body z."""
     V = VEHICLE_LAYOUT.unpack(P)
     kf, _, _, _, _ = rotor_medium(wet, P)
-    thrust = kf * w * ca.fabs(w)
+    sq = w * ca.fabs(w)
+    if v_axial is not None:
+        sq = sq - V["prop_k_thrust"] * ca.fabs(w) * v_axial
+    thrust = kf * sq * ca.if_else(w < 0, V["prop_reverse_ratio"], 1.0)
     reaction = -V["rotor_spin"] * V["moment_constant_m"] * thrust
     return thrust, reaction
+
+
+def rotor_axial_inflow(R, v, omega, P):
+    """Per-rotor inflow speed V_a along the rotor axis (body z): the body-z velocity plus
+    omega x r at each hub (sim.medium.rotor_axial_inflow, with v relative to the medium)."""
+    V = VEHICLE_LAYOUT.unpack(P)
+    r = V["rotor_pos_m"]
+    vz = ca.dot(R[:, 2], v)
+    return ca.vertcat(*[vz + (omega[0] * r[3 * i + 1] - omega[1] * r[3 * i]) for i in range(4)])
+
+
+def rotor_speed_for_thrust(f, wet, v_axial, P):
+    """The signed rotor speed whose thrust with inflow (rotor_thrust) is f: the root of the
+    quadratic k_f (w|w| - k_T |w| V_a) = f with sign(w) = sign(f) (f = 0: w = 0), in the form
+    that does not cancel: with b = sign(f) k_T V_a and c = |f| / k_f, |w| = (b + sqrt(b^2 + 4c))/2
+    for b >= 0 and 2c / (sqrt(b^2 + 4c) - b) for b < 0. At V_a = 0 it is sign(f) sqrt(|f|/k_f)."""
+    V = VEHICLE_LAYOUT.unpack(P)
+    kf, _, _, _, _ = rotor_medium(wet, P)
+    s = ca.sign(f)
+    b = s * V["prop_k_thrust"] * v_axial
+    c = ca.fabs(f) / (kf * ca.if_else(f < 0, V["prop_reverse_ratio"], 1.0))
+    root = ca.sqrt(b * b + 4 * c)
+    mag = ca.if_else(b >= 0, 0.5 * (b + root), 2 * c / ca.fmax(root - b, 1e-300))
+    return s * mag
 
 
 def allocation_matrix(P):
@@ -232,7 +273,7 @@ def state_derivative(x, w, wet, s, v_medium, P):
     p_, v, q, omega = x[0:3], x[3:6], x[6:10], x[10:13]
     del p_
     R = quat_to_rot(q)
-    thrust, reaction = rotor_thrust(w, wet, P)
+    thrust, reaction = rotor_thrust(w, wet, P, rotor_axial_inflow(R, v - v_medium, omega, P))
     wrench = allocation_matrix(P) @ thrust
     f_rot_b = vec3(0, 0, wrench[0])
     t_rot_b = wrench[1:4]
@@ -262,12 +303,18 @@ def build_model_functions() -> dict[str, ca.Function]:
     x = _sym("x", 13)
 
     thrust, reaction = rotor_thrust(w, wet, P)
+    v_ax = _sym("v_axial", 4)
+    thrust_in, reaction_in = rotor_thrust(w, wet, P, v_ax)
     kf, w_min, w_max, f_min, f_max = rotor_medium(wet, P)
     f_med, t_med = medium_wrench(q, v, omega, s, v_medium, P)
     return {
         "rotor_thrust_fn": ca.Function(
             "rotor_thrust", [w, wet, P], [thrust, reaction],
             ["w", "wet", "P"], ["thrust", "reaction"],
+        ),
+        "rotor_thrust_inflow_fn": ca.Function(
+            "rotor_thrust_inflow", [w, wet, v_ax, P], [thrust_in, reaction_in],
+            ["w", "wet", "v_axial", "P"], ["thrust", "reaction"],
         ),
         "allocation_matrix_fn": ca.Function(
             "allocation_matrix", [P], [allocation_matrix(P)], ["P"], ["M"]

@@ -114,6 +114,21 @@ class VehicleParams:
     # Propeller radius (RotorS firefly `radius_rotor`, 0.1 m); sets the depth scale of the
     # ventilation curve below (thrust loss near the surface is a function of h / R).
     rotor_radius_m: float = 0.1
+    # --- propeller with inflow and run astern (docs/physics.md, "Propellers") -----------------
+    # T = rho n^2 D^4 K_T(J), Q = rho n^2 D^5 K_Q(J), J = V_a / (n D) the advance ratio, linear
+    # open-water curves K_T = K_T0 (1 - J / J_T0), K_Q = K_Q0 (1 - J / J_Q0), with K_T0 and K_Q0
+    # the static k_f and moment constant above (so hover and the static allocation are those at
+    # J = 0). J_T0 = 0.6: zero thrust a little beyond the geometric pitch ratio (assumed 0.5, a
+    # 10 x 5 in prop; the authors give no pitch), where cambered sections still lift. J_Q0 = 1.0
+    # keeps the open-water efficiency J K_T / (2 pi K_Q) below 0.45 (with J_Q0 = J_T0 it would
+    # pass 1 at J = 0.5, impossible).
+    prop_zero_thrust_advance: float = 0.6
+    prop_zero_torque_advance: float = 1.0
+    # Thrust (and torque) of the fixed-pitch prop run astern, as a fraction of ahead at the same
+    # |n|: the marine figure for fixed-pitch propellers, about 60-70 % (Carlton, Marine
+    # Propellers and Propulsion); the asymmetric forward/reverse coefficients of Fossen (2011)
+    # and Bachmayer et al. (2000).
+    prop_reverse_ratio: float = 0.65
     # Fraction of the 0.47 x 0.47 m top face that is solid (arms, electronics box, guards); the
     # same figure the face-on drag area uses (_TOP_AREA_M2).
     top_solidity: float = 0.35
@@ -193,6 +208,18 @@ class VehicleParams:
         if self.reversible_in_water and rho_kgpm3 > 10.0 * RHO_AIR_KGPM3:
             return -self.max_rotor_speed(rho_kgpm3)
         return 0.0
+
+    @property
+    def prop_diameter_m(self) -> float:
+        return 2.0 * self.rotor_radius_m
+
+    def prop_inflow_gains(self) -> tuple[float, float]:
+        """(k_T, k_Q), s/m per rad/s: with w in rad/s, K(J) = K0 (1 - J/J0) is
+        k_f(rho) (w|w| - k |w| V_a) for thrust (k = 2 pi / (D J_T0)) and the same with J_Q0 for
+        the torque's thrust-equivalent (torque = moment constant times it)."""
+        d = self.prop_diameter_m
+        return (2.0 * math.pi / (d * self.prop_zero_thrust_advance),
+                2.0 * math.pi / (d * self.prop_zero_torque_advance))
 
     @property
     def max_thrust_per_rotor_n(self) -> float:

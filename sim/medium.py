@@ -11,8 +11,9 @@ each control tick (zero-order hold over the physics sub-steps):
   acceleration equal the Kirchhoff equations' (tick_wrench); momentum is conserved when the
   added mass grows on entry (entry_velocity);
 - per-rotor thrust scaled by the density at each rotor, which varies smoothly with the rotor's
-  depth (the ventilation curve of rotor_immersion), with the matching speed limits and the
-  motor's asymmetric first-order lag;
+  depth (the ventilation curve of rotor_immersion), with the matching speed limits, the
+  motor's asymmetric first-order lag scaled for the load, and the propeller's inflow (advance
+  ratio) and astern loss in thrust and torque (rotor_thrust);
 - an Ornstein-Uhlenbeck wind in air and an optional current in water.
 Frames: world z up; body FLU. See docs/physics.md for the parameters and their sources.
 """
@@ -146,28 +147,77 @@ def rotor_speed_limits(p: VehicleParams, rho: np.ndarray, wet: np.ndarray) -> tu
 
 
 def motor_step(
-    p: VehicleParams, w0: np.ndarray, w_cmd: np.ndarray, dt_s: float, spin_down_scale=1.0
-) -> tuple[np.ndarray, np.ndarray]:
+    p: VehicleParams, w0: np.ndarray, w_cmd: np.ndarray, dt_s: float, load_scale=1.0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Exact first-order motor response over dt (tau_up when speeding up in magnitude, tau_down
-    when slowing). Returns the end speed and the interval mean of w|w| (what thrust sees).
+    when slowing). Returns the end speed, the interval mean of w|w| and the interval mean of |w|
+    (what thrust and its inflow term see).
 
-    Spin-down is driven by the fluid's load torque on the prop, which scales with density, so
-    tau_down is scaled by spin_down_scale = sqrt(rho_air / rho) per rotor (29x faster in water).
+    Both time constants are scaled for the load by load_scale = sqrt(rho_air / rho) per rotor
+    (motor_load_scale): with the motor torque a function of the thrust fraction (the ESC limits
+    torque) and the prop load k_m k_f(rho) w^2, the motor equation I dw/dt = Q_m - Q(w) in the
+    scaled speed w sqrt(rho / rho_air) is the air one, sped up by sqrt(rho / rho_air): the same
+    torque at a 29x smaller speed range (Yoerger et al. 1990; docs/physics.md, "Propellers").
     """
     speeding_up = np.abs(w_cmd) > np.abs(w0)
-    tau = np.where(speeding_up, p.motor_tau_up_s, p.motor_tau_down_s * spin_down_scale)
+    tau = np.where(speeding_up, p.motor_tau_up_s, p.motor_tau_down_s) * load_scale
     # libm's exp per rotor (what the C kernel calls), not numpy's vector exp
     e1 = np.array([math.exp(-dt_s / t) for t in tau.tolist()])
     a = w0 - w_cmd
     w1 = w_cmd + a * e1
-    # mean of w(t)^2 for w = c + a e^{-t/tau} over [0, dt]
+    # mean of w(t) and w(t)^2 for w = c + a e^{-t/tau} over [0, dt]
     k1 = tau / dt_s * (1.0 - e1)
     k2 = tau / (2.0 * dt_s) * (1.0 - e1 * e1)
     mean_sq = w_cmd * w_cmd + 2.0 * w_cmd * a * k1 + a * a * k2
     same_sign = (w0 * w_cmd) >= 0.0
     mid = w_cmd + a * np.array([math.exp(-dt_s / (2.0 * t)) for t in tau.tolist()])
     signed = np.where(same_sign, np.sign(w_cmd + w0) * mean_sq, mid * np.abs(mid))
-    return w1, signed
+    mean_abs = np.where(same_sign, np.abs(w_cmd + a * k1), np.abs(mid))
+    return w1, signed, mean_abs
+
+
+def motor_load_scale(rho: np.ndarray) -> np.ndarray:
+    """Factor on both motor time constants at density rho: sqrt(rho_air / rho) (1/28.6 in water)."""
+    return np.sqrt(RHO_AIR_KGPM3 / rho)
+
+
+def rotor_axial_inflow(
+    rot_wb: np.ndarray, vel_w: np.ndarray, omega_b: np.ndarray, wind_w: np.ndarray,
+    current_w: np.ndarray, rotor_pos_b: np.ndarray, wet: np.ndarray,
+) -> np.ndarray:
+    """Per rotor, the inflow speed V_a along its axis (body z, the thrust direction): the hub's
+    velocity relative to the medium, body z component, including omega x r; the medium's
+    velocity is the wind's in air and the current's in water, blended by the rotor's wet
+    fraction. Positive when the rotor moves the way it pushes (thrust falls)."""
+    # body z of the relative velocity, written out in the C kernel's order (not BLAS's)
+    r0, r1, r2 = float(rot_wb[0, 2]), float(rot_wb[1, 2]), float(rot_wb[2, 2])
+    a = (vel_w - wind_w).tolist()
+    c = (vel_w - current_w).tolist()
+    vz_air = r0 * a[0] + r1 * a[1] + r2 * a[2]
+    vz_wat = r0 * c[0] + r1 * c[1] + r2 * c[2]
+    rot = omega_b[0] * rotor_pos_b[1] - omega_b[1] * rotor_pos_b[0]
+    return (1.0 - wet) * vz_air + wet * vz_wat + rot
+
+
+def rotor_thrust(
+    p: VehicleParams, rho: np.ndarray, mean_sq_signed: np.ndarray, mean_abs: np.ndarray,
+    v_axial: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Thrust (N) and the torque's thrust equivalent (N; reaction torque = moment constant x it)
+    of each rotor with inflow, signed along body z:
+
+        T = eta k_f(rho) (w|w| - k_T |w| V_a),   k_T = 2 pi / (D J_T0)
+
+    i.e. rho n^2 D^4 K_T0 (1 - J/J_T0) with J = V_a / (n D) taken in the prop's own thrust
+    direction (a prop run astern sees -V_a), and the same with k_Q = 2 pi / (D J_Q0) for the
+    torque. eta = 1 ahead, prop_reverse_ratio astern (w < 0). At V_a = 0 it is the static
+    k_f(rho) w|w| exactly."""
+    k_t, k_q = p.prop_inflow_gains()
+    kf = p.thrust_coeff_air_nps2 * (rho / RHO_AIR_KGPM3)
+    eta = np.where(mean_sq_signed < 0.0, p.prop_reverse_ratio, 1.0)
+    thrust = kf * (mean_sq_signed - k_t * v_axial * mean_abs) * eta
+    torque_eq = kf * (mean_sq_signed - k_q * v_axial * mean_abs) * eta
+    return thrust, torque_eq
 
 
 def _theta_div(h: np.ndarray, D: np.ndarray) -> np.ndarray:
@@ -181,7 +231,7 @@ def _theta_div(h: np.ndarray, D: np.ndarray) -> np.ndarray:
 def tick_wrench(
     p: VehicleParams, frac: float, rot_wb: np.ndarray, vel_w: np.ndarray, omega_b: np.ndarray,
     wind_w: np.ndarray, current_w: np.ndarray, thrust_n: np.ndarray, rotor_pos_b: np.ndarray,
-    f_buoy_w: np.ndarray, t_buoy_w: np.ndarray, dt_s: float,
+    f_buoy_w: np.ndarray, t_buoy_w: np.ndarray, dt_s: float, torque_eq_n: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The force and torque (world, about the CoM) to put in xfrc_applied for one tick, so that
     MuJoCo's rigid body (mass m, inertia J, gravity, the thrust actuators) accelerates as
@@ -199,6 +249,10 @@ def tick_wrench(
     the right-hand side: per axis alpha_k = (G_k + F_d,k) / (M_k (1 + theta h_k D_k)), with
     h_k = dt / M_k and D_k = dF_d,k/dv, so terminal velocities are exact and no drag reverses a
     velocity within the tick, whatever the speed.
+
+    The rotors' reaction torque about body z is -spin k_m torque_eq_n (rotor_thrust: with
+    inflow K_Q falls more slowly than K_T); MuJoCo's actuator gear adds -spin k_m thrust_n, and
+    the difference goes into xfrc_applied. torque_eq_n = None: equal to thrust_n (static).
     """
     a, w = p.air_drag, p.water_drag
     R = rot_wb
@@ -228,12 +282,16 @@ def tick_wrench(
     t_thr = np.array([
         (rotor_pos_b[1] * T).sum(), -(rotor_pos_b[0] * T).sum(), (-spin * p.moment_constant_m * T).sum(),
     ])
+    t_rot = t_thr
+    if torque_eq_n is not None:
+        t_rot = t_thr.copy()
+        t_rot[2] = (-spin * p.moment_constant_m * np.asarray(torque_eq_n)).sum()
     g_w = np.array([0.0, 0.0, -m * GRAVITY_MPS2])
     # the non-drag right-hand sides
     Avr = Am * vr
     G = R.T @ (g_w + f_buoy_w) + f_thr - (np.cross(om, Avr) - Am * np.cross(om, vr))
     Mw = Mr * om
-    H = R.T @ t_buoy_w + t_thr - np.cross(om, Mw) - np.cross(vr, Avr)
+    H = R.T @ t_buoy_w + t_rot - np.cross(om, Mw) - np.cross(vr, Avr)
     alpha = (G + fd) / (Mt * _theta_div(dt_s / Mt, Df))
     omega_dot = (H + td) / (Mr * _theta_div(dt_s / Mr, Dt))
     # what MuJoCo adds by itself: gravity and the thrust actuators; and J w_dot + w x J w = tau

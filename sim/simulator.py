@@ -28,7 +28,7 @@ import numpy as np
 
 from controllers.measurements import Measurement
 from controllers.noise import NoiseProfile, profile
-from controllers.params import DEFAULT_VEHICLE, RHO_AIR_KGPM3, VehicleParams
+from controllers.params import DEFAULT_VEHICLE, VehicleParams
 from controllers.types import RotorCommand, VehicleState
 from sim import medium
 from sim.fast import hook as fast_hook
@@ -196,6 +196,7 @@ class Simulator:
         self.nav = NavSensors(self.noise, c.control_hz, self.water_z, self.rng) if c.nav_sensors else None
         self.measurements: list[Measurement] = []
         self.thrust_n = np.zeros(4)
+        self.rotor_torque_eq_n = np.zeros(4)
         self.buoyancy_n = np.zeros(3)
         self.buoyancy_torque_nm = np.zeros(3)
         self.submerged_fraction = 0.0
@@ -272,11 +273,20 @@ class Simulator:
         # The ESC limits the motor torque: a rotor faster than its medium's limit is braked to
         # it by the load within a few ms (the limit itself varies smoothly with depth).
         w0 = np.clip(self.rotor_speed_radps, lo, hi)
-        self.rotor_speed_radps, mean_w2 = medium.motor_step(
-            p, w0, w_cmd, self.dt_ctrl_s, np.sqrt(RHO_AIR_KGPM3 / rho)
+        self.rotor_speed_radps, mean_w2, mean_w = medium.motor_step(
+            p, w0, w_cmd, self.dt_ctrl_s, medium.motor_load_scale(rho)
         )
-        self.thrust_n = self._kf_air * (rho / RHO_AIR_KGPM3) * mean_w2
-        self.d.ctrl[:] = self.thrust_n
+        # the propeller with inflow (advance ratio) and its astern loss, medium.rotor_thrust
+        d = self.d
+        v_ax = medium.rotor_axial_inflow(self._rot.reshape(3, 3), d.qvel[0:3], d.qvel[3:6],
+                                         self.wind.state, self.current, self._rotor_pos_b, wet)
+        self.thrust_n, self.rotor_torque_eq_n = medium.rotor_thrust(p, rho, mean_w2, mean_w, v_ax)
+        d.ctrl[:] = self.thrust_n
+
+    @property
+    def rotor_torque_nm(self) -> np.ndarray:
+        """Each rotor's reaction torque magnitude (N m, signed as its thrust): k_m K_Q-scaled."""
+        return self.p.moment_constant_m * self.rotor_torque_eq_n
 
     def _apply_wrench(self) -> None:
         """Buoyancy, drag, wind, current and added mass for this tick, into xfrc_applied."""
@@ -284,7 +294,7 @@ class Simulator:
         f, t = medium.tick_wrench(
             self.p, self.submerged_fraction, self._rot.reshape(3, 3), d.qvel[0:3], d.qvel[3:6],
             self.wind.state, self.current, self.thrust_n, self._rotor_pos_b, self.buoyancy_n,
-            self.buoyancy_torque_nm, self.dt_ctrl_s,
+            self.buoyancy_torque_nm, self.dt_ctrl_s, self.rotor_torque_eq_n,
         )
         d.xfrc_applied[self.body_id, 0:3] = f
         d.xfrc_applied[self.body_id, 3:6] = t
@@ -345,6 +355,7 @@ class Simulator:
         self.rotor_speed_radps = st[S["rotor_speed"]].copy()
         self.rotor_cmd_radps = st[S["rotor_cmd"]].copy()
         self.thrust_n = st[S["thrust"]].copy()
+        self.rotor_torque_eq_n = st[S["torque_eq"]].copy()
         self.buoyancy_n = st[S["buoyancy"]].copy()
         self.buoyancy_torque_nm = st[S["buoyancy_torque"]].copy()
         self.submerged_fraction = float(st[S["frac"]])

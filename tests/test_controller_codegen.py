@@ -57,7 +57,8 @@ def random_step_inputs(rng):
 
 
 def random_alloc_inputs(rng):
-    return [rng.uniform(-40, 120, 1), rng.uniform(-3, 3, 3), rng.integers(0, 2, 4).astype(float), P]
+    return [rng.uniform(-40, 120, 1), rng.uniform(-3, 3, 3), rng.integers(0, 2, 4).astype(float),
+            rng.choice([0.0, 1.0]) * rng.uniform(-1.5, 1.5, 4), P]
 
 
 @pytest.mark.parametrize("name,gen", [("huauv_ctrl_step", random_step_inputs),

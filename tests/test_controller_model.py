@@ -65,7 +65,9 @@ def test_thrust_scales_with_density_and_reverses_in_water():
     th_air, _ = F["rotor_thrust_fn"](np.full(4, 50.0), np.zeros(4), P)
     th_wat, re_wat = F["rotor_thrust_fn"](np.full(4, -50.0), np.ones(4), P)
     th_air, th_wat, re_wat = (np.asarray(a).ravel() for a in (th_air, th_wat, re_wat))
-    np.testing.assert_allclose(th_wat, -th_air * RHO_WATER_KGPM3 / RHO_AIR_KGPM3, rtol=1e-12)
+    # reversed, the prop gives prop_reverse_ratio of its ahead thrust (sim.medium.rotor_thrust)
+    np.testing.assert_allclose(
+        th_wat, -th_air * RHO_WATER_KGPM3 / RHO_AIR_KGPM3 * DEFAULT_VEHICLE.prop_reverse_ratio, rtol=1e-12)
     spin = np.asarray(DEFAULT_VEHICLE.rotor_spin, float)
     np.testing.assert_allclose(re_wat, -spin * DEFAULT_VEHICLE.moment_constant_m * th_wat)
 
@@ -81,7 +83,9 @@ def test_rotor_limits_same_thrust_in_both_media_forward_only_in_air():
     assert w_rev == -p.max_rotor_speed(RHO_WATER_KGPM3)
     np.testing.assert_allclose(wmin, [0, 0, w_rev, w_rev])
     np.testing.assert_allclose(fmax, p.max_thrust_per_rotor_n, rtol=1e-12)
-    np.testing.assert_allclose(fmin, [0, 0, -p.max_thrust_per_rotor_n, -p.max_thrust_per_rotor_n])
+    # astern at the same speed limit: prop_reverse_ratio of the ahead thrust
+    f_rev = -p.prop_reverse_ratio * p.max_thrust_per_rotor_n
+    np.testing.assert_allclose(fmin, [0, 0, f_rev, f_rev])
 
 
 def test_allocation_matrix_equal_thrusts_no_torque_and_diagonal_pairs_yaw():

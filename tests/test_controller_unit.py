@@ -136,8 +136,9 @@ def test_water_gains_are_used_in_water():
 ALLOC = load_kernel("huauv_allocate")
 
 
-def allocate(T, tau, wet):
-    for buf, val in zip(ALLOC.inputs, (T, tau, np.asarray(wet, float), P), strict=True):
+def allocate(T, tau, wet, v_axial=(0.0,) * 4):
+    ins = (T, tau, np.asarray(wet, float), np.asarray(v_axial, float), P)
+    for buf, val in zip(ALLOC.inputs, ins, strict=True):
         buf[:] = val
     ALLOC()
     w, f, wrench, rp, ys, tsat = (o.copy() for o in ALLOC.outputs)
@@ -170,7 +171,9 @@ def test_roll_pitch_keep_priority_over_thrust_at_full_throttle():
 def test_reversed_thrust_in_water_and_floor_on_dry_rotors():
     w, f, wrench, rp, ys, tsat = allocate(-2.0, [0, 0, 0], [1] * 4)
     assert wrench[0] == pytest.approx(-2.0, rel=1e-12) and not tsat
-    np.testing.assert_allclose(w, -math.sqrt(0.5 / DEFAULT_VEHICLE.thrust_coeff(RHO_WATER_KGPM3)))
+    # 0.5 N astern from each rotor: k_f scaled by the astern ratio (the sim's propeller)
+    kf_astern = DEFAULT_VEHICLE.prop_reverse_ratio * DEFAULT_VEHICLE.thrust_coeff(RHO_WATER_KGPM3)
+    np.testing.assert_allclose(w, -math.sqrt(0.5 / kf_astern))
     # Two rotors still in air cannot push down: the collective is cut, roll/pitch kept at zero.
     w, f, wrench, rp, ys, tsat = allocate(-2.0, [0, 0, 0], [1, 1, 0, 0])
     assert tsat and wrench[0] > -2.0

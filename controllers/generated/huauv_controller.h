@@ -49,7 +49,7 @@ const casadi_int* huauv_allocate_sparsity_in(casadi_int i);
 const casadi_int* huauv_allocate_sparsity_out(casadi_int i);
 int huauv_allocate_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int huauv_allocate_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define huauv_allocate_SZ_ARG 4
+#define huauv_allocate_SZ_ARG 5
 #define huauv_allocate_SZ_RES 6
 #define huauv_allocate_SZ_IW 0
 #define huauv_allocate_SZ_W 0

@@ -3,7 +3,8 @@
  * Each tick does, in the order of Simulator._tick (the numpy reference in sim/medium.py):
  *   [inner-loop controller: the CasADi-generated huauv_ctrl_step, when bound]
  *   rotors: speed limits at each rotor's effective density (its immersion), exact asymmetric
- *           first-order motor lag with density-scaled spin-down, thrust = k_f(rho) mean(w|w|)
+ *           first-order motor lag scaled for the load, thrust and torque with the axial inflow
+ *           (advance ratio) and the astern loss (medium.rotor_thrust)
  *   wrench: buoyancy, implicitly integrated drag and the added-mass (Kirchhoff) correction into
  *           xfrc_applied (medium.tick_wrench)
  *   mj_step x n_sub through libmujoco
@@ -22,7 +23,7 @@
 
 #include <mujoco/mujoco.h>
 
-#define HUAUV_FAST_ABI 6
+#define HUAUV_FAST_ABI 7
 #define NGRID_MAX 512
 
 /* ---- constants, set once per Simulator (Python: sim.fast.loader.Params) ---- */
@@ -52,6 +53,8 @@ typedef struct {
   double reversible;      /* 1: reversed thrust allowed on a rotor at least half wet */
   double rotor_radius;
   double vent_a, vent_b, vent_c; /* ventilation curve, sim.medium.rotor_immersion */
+  double k_jt, k_jq;      /* inflow gains 2 pi / (D J_T0), 2 pi / (D J_Q0), s/m */
+  double reverse_ratio;   /* astern thrust and torque / ahead at the same |n| */
 } Params;
 
 /* ---- the simulator's dynamic state (Python: sim.fast.loader.STATE) ---- */
@@ -73,7 +76,8 @@ enum {
   S_FROZEN_QPOS = 42, /* 7 */
   S_CONTACT = 49,     /* contact seen flag (sticky) */
   S_BUOY_T = 50,      /* 3: buoyancy moment about the CoM, world */
-  S_SIZE = 53
+  S_TORQUE_EQ = 53,   /* 4: rotor torque / moment constant, N (medium.rotor_thrust) */
+  S_SIZE = 57
 };
 
 /* per-tick record for the navigation sensors */
@@ -180,8 +184,20 @@ static int controller_tick(const mjData* d, double* st, CtrlBinding* c) {
   return 0;
 }
 
-/* Simulator._apply_rotors / medium.motor_step, at each rotor's effective density */
+/* Simulator._apply_rotors / medium.motor_step, medium.rotor_axial_inflow, medium.rotor_thrust,
+ * at each rotor's effective density */
 static void apply_rotors(const Params* P, mjData* d, double* st) {
+  const double* R = st + S_ROT;
+  const double* vel = d->qvel;
+  const double* om = d->qvel + 3;
+  double rel_a[3], rel_w[3];
+  for (int k = 0; k < 3; k++) {
+    rel_a[k] = vel[k] - st[S_WIND + k];
+    rel_w[k] = vel[k] - st[S_CURRENT + k];
+  }
+  /* body z of R^T x, as rt_mul */
+  double vz_air = R[2] * rel_a[0] + R[5] * rel_a[1] + R[8] * rel_a[2];
+  double vz_wat = R[2] * rel_w[0] + R[5] * rel_w[1] + R[8] * rel_w[2];
   for (int i = 0; i < 4; i++) {
     double wet = st[S_ROTOR_WATER + i];
     double rho = P->rho_air + wet * (P->rho_water - P->rho_air);
@@ -191,22 +207,29 @@ static void apply_rotors(const Params* P, mjData* d, double* st) {
     double w_cmd = clip(st[S_ROTOR_CMD + i], lo, hi);
     double w0 = clip(st[S_ROTOR_SPEED + i], lo, hi);
     int up = fabs(w_cmd) > fabs(w0);
-    double tau = up ? P->tau_up : P->tau_down * scale;
+    double tau = (up ? P->tau_up : P->tau_down) * scale;
     double e1 = exp(-P->dt_ctrl / tau);
     double a = w0 - w_cmd;
     double w1 = w_cmd + a * e1;
     double k1 = tau / P->dt_ctrl * (1.0 - e1);
     double k2 = tau / (2.0 * P->dt_ctrl) * (1.0 - e1 * e1);
     double mean_sq = w_cmd * w_cmd + 2.0 * w_cmd * a * k1 + a * a * k2;
-    double signed_sq;
+    double signed_sq, mean_abs;
     if (w0 * w_cmd >= 0.0) {
       signed_sq = sign(w_cmd + w0) * mean_sq;
+      mean_abs = fabs(w_cmd + a * k1);
     } else {
       double mid = w_cmd + a * exp(-P->dt_ctrl / (2.0 * tau));
       signed_sq = mid * fabs(mid);
+      mean_abs = fabs(mid);
     }
     st[S_ROTOR_SPEED + i] = w1;
-    double thrust = P->kf_air * (rho / P->rho_air) * signed_sq;
+    double rot = om[0] * P->rotor_pos[4 + i] - om[1] * P->rotor_pos[i];
+    double v_ax = (1.0 - wet) * vz_air + wet * vz_wat + rot;
+    double kf = P->kf_air * (rho / P->rho_air);
+    double eta = signed_sq < 0.0 ? P->reverse_ratio : 1.0;
+    double thrust = kf * (signed_sq - P->k_jt * v_ax * mean_abs) * eta;
+    st[S_TORQUE_EQ + i] = kf * (signed_sq - P->k_jq * v_ax * mean_abs) * eta;
     st[S_THRUST + i] = thrust;
     d->ctrl[i] = thrust;
   }
@@ -271,15 +294,17 @@ static void apply_wrench(const Params* P, mjData* d, const double* st) {
   }
   const double* T = st + S_THRUST;
   const double* rp = P->rotor_pos; /* rows x, y, z */
-  double tsum = 0.0, tx = 0.0, ty = 0.0, tz = 0.0;
+  double tsum = 0.0, tx = 0.0, ty = 0.0, tz = 0.0, tz_rot = 0.0;
   for (int i = 0; i < 4; i++) {
     tsum += T[i];
     tx += rp[4 + i] * T[i];
     ty += rp[i] * T[i];
     tz += P->spin_km[i] * T[i];
+    tz_rot += P->spin_km[i] * st[S_TORQUE_EQ + i];
   }
   double f_thr[3] = {0.0, 0.0, tsum};
   double t_thr[3] = {tx, -ty, tz};
+  double t_rot[3] = {tx, -ty, tz_rot}; /* the reaction torque with K_Q(J); MuJoCo adds t_thr */
   double g_w[3] = {0.0, 0.0, -m * P->gravity};
   double gb_w[3], gb[3], tb[3];
   for (int k = 0; k < 3; k++) gb_w[k] = g_w[k] + st[S_BUOY + k];
@@ -296,7 +321,7 @@ static void apply_wrench(const Params* P, mjData* d, const double* st) {
   for (int k = 0; k < 3; k++) {
     c2[k] = Am[k] * ovr[k];
     double G = gb[k] + f_thr[k] - (c1[k] - c2[k]);
-    double H = tb[k] + t_thr[k] - c3[k] - c4[k];
+    double H = tb[k] + t_rot[k] - c3[k] - c4[k];
     alpha[k] = (G + fd[k]) / (Mt[k] * theta_div(P->dt_ctrl / Mt[k], Df[k]));
     omd[k] = (H + td[k]) / (Mr[k] * theta_div(P->dt_ctrl / Mr[k], Dt[k]));
   }

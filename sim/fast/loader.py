@@ -22,7 +22,7 @@ import numpy as np
 from controllers.params import GRAVITY_MPS2, RHO_AIR_KGPM3, RHO_WATER_KGPM3
 from sim import medium
 
-ABI = 6
+ABI = 7
 NGRID_MAX = 512
 _DP = ctypes.POINTER(ctypes.c_double)
 
@@ -45,8 +45,9 @@ STATE = {
     "frozen_qpos": slice(42, 49),
     "contact": 49,
     "buoyancy_torque": slice(50, 53),
+    "torque_eq": slice(53, 57),
 }
-STATE_SIZE = 53
+STATE_SIZE = 57
 # Per-tick record for the navigation sensors; R_* in kernel.c.
 REC = {"time": 0, "qpos": slice(1, 8), "rot": slice(8, 17), "omega": slice(17, 20), "acc": slice(20, 23)}
 REC_SIZE = 23
@@ -87,6 +88,9 @@ class Params(ctypes.Structure):
         ("vent_a", ctypes.c_double),
         ("vent_b", ctypes.c_double),
         ("vent_c", ctypes.c_double),
+        ("k_jt", ctypes.c_double),
+        ("k_jq", ctypes.c_double),
+        ("reverse_ratio", ctypes.c_double),
     ]
 
 
@@ -239,6 +243,8 @@ class FastKernel:
         P.reversible = 1.0 if p.reversible_in_water else 0.0
         P.rotor_radius = float(p.rotor_radius_m)
         P.vent_a, P.vent_b, P.vent_c = medium.VENT_A, medium.VENT_B, medium.VENT_C
+        P.k_jt, P.k_jq = (float(k) for k in p.prop_inflow_gains())
+        P.reverse_ratio = float(p.prop_reverse_ratio)
         self.params = P
         self._pp = ctypes.pointer(P)
         self.state = np.zeros(STATE_SIZE)
