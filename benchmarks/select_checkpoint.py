@@ -74,6 +74,7 @@ def main() -> int:
     ap.add_argument("--last", type=int, default=0, help="only the last N snapshots of each run (default all)")
     ap.add_argument("--suite", choices=("validation",), help="select on this generated suite instead of --scenario")
     ap.add_argument("--trials-per-scenario", type=int, default=1, help="with --suite (default 1)")
+    ap.add_argument("--json", type=Path, help="write every snapshot's result and the chosen one here")
     ap.add_argument("--install", metavar="NAME", help="install the best as huauv_stack/bundled/NAME")
     ap.add_argument("--install-dir", type=Path, default=BUNDLED, help="where --install puts NAME (default the bundle)")
     args = ap.parse_args()
@@ -106,6 +107,9 @@ def main() -> int:
         lines.append(f"{r['policy']:60s} {r['air-water']:4d} {r['water-air']:4d} {str(r['aw_time_s']):>13s}{mark}")
     table = "\n".join(lines)
     print(table)
+    if args.json:
+        args.json.write_text(json.dumps({"suite": args.suite, "scenario": None if args.suite else args.scenario,
+                                         "seed": args.seed, "results": results, "chosen": best}, indent=1) + "\n")
     if args.install:
         install(best, Path(best["run"]), args, table)
     return 0

@@ -1,0 +1,120 @@
+"""Every training seed of the bundled recipe, evaluated: mean and spread over seeds (issue 16).
+
+    # 1. select each seed's snapshot on the validation suite (writes the selection JSON):
+    .venv/bin/python benchmarks/select_checkpoint.py RUNS/td3-lstm/seed_* --suite validation --last 2 \\
+        --json out/select/td3-lstm.json --install td3-lstm
+    # 2. evaluate every seed's best snapshot and the BBAs, print the table (and write the page):
+    .venv/bin/python benchmarks/seed_rows.py out/select/*.json [--trials 30] [--doc docs/results_seeds.md]
+
+For every run (seed) in a selection file, the snapshot that scored best on the validation suite
+(successes, then mean mission time) flies env1 and env2, both tasks, --trials trials each, and the
+whole `test` suite, both tasks, one trial per scenario and task: EKF in the loop, evaluation
+seed 0. The shipped seed is the one the selection chose over all seeds (marked). env2 and the
+test suite are only reported here, never used for a choice.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from huauv_stack.learn.evaluation import run_row, run_suite, write_suite_scenarios  # noqa: E402
+
+CELLS = (("env1", "air-water"), ("env1", "water-air"), ("env2", "air-water"), ("env2", "water-air"))
+COLS = ("env1 A-W", "env1 W-A", "env2 A-W", "env2 W-A", "test %", "env1 A-W time (s)")
+
+
+def best_per_run(selection: dict) -> dict[str, dict]:
+    best: dict[str, dict] = {}
+    for r in selection["results"]:
+        key = (r["successes"], -(r["mean_time_s"] or 1e9), r["policy"])
+        cur = best.get(r["run"])
+        if cur is None or key > (cur["successes"], -(cur["mean_time_s"] or 1e9), cur["policy"]):
+            best[r["run"]] = r
+    return best
+
+
+def evaluate(policy: str, trials: int, test_files: list[Path], workers: int) -> dict:
+    out: dict = {}
+    for scenario, task in CELLS:
+        row, _ = run_row(policy, scenario, task, trials=trials, seed=0, localization="ekf", workers=workers,
+                         progress=False)
+        out[f"{scenario} {'A-W' if task == 'air-water' else 'W-A'}"] = row["successes"]
+        if (scenario, task) == ("env1", "air-water"):
+            out["env1 A-W time (s)"] = (round(row["t_air_mean"] + row["t_water_mean"], 2)
+                                        if row["successes"] else None)
+    suite = run_suite(policy, "test", test_files, localization="ekf", workers=workers, progress=False)
+    out["test %"] = suite["success_pct"]
+    out["test_trials"] = suite["trials"]
+    return out
+
+
+def fmt(v) -> str:
+    return "-" if v is None else (f"{v:.1f}" if isinstance(v, float) else str(v))
+
+
+def spread(vals: list) -> str:
+    xs = [v for v in vals if v is not None]
+    if not xs:
+        return "-"
+    if len(xs) == 1:
+        return fmt(xs[0])
+    return f"{statistics.mean(xs):.1f} +- {statistics.stdev(xs):.1f}"
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("selections", nargs="+", type=Path, help="select_checkpoint.py --json files")
+    ap.add_argument("--trials", type=int, default=30, help="trials per env row (default 30)")
+    ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--test-scenarios", type=int, help="only the test suite's first N (a quick look)")
+    ap.add_argument("--doc", type=Path, help="write the markdown page here")
+    args = ap.parse_args()
+    test_files = write_suite_scenarios("test", Path(tempfile.mkdtemp(prefix="huauv-seeds-")),
+                                       args.test_scenarios)
+    header = f"| policy | seed run | snapshot | {' | '.join(COLS)} |"
+    lines = [header, "|" + " --- |" * (3 + len(COLS))]
+    t0 = time.perf_counter()
+    for name in ("bba", "bba-glide"):
+        r = evaluate(name, args.trials, test_files, args.workers)
+        lines.append(f"| {name} | - | - | " + " | ".join(fmt(r[c]) for c in COLS) + " |")
+        print(lines[-1], flush=True)
+    for sel_path in args.selections:
+        sel = json.loads(sel_path.read_text())
+        chosen = sel["chosen"]["policy"]
+        per = []
+        for run, b in sorted(best_per_run(sel).items()):
+            r = evaluate(str(ROOT / b["policy"]) if not Path(b["policy"]).is_absolute() else b["policy"],
+                         args.trials, test_files, args.workers)
+            per.append(r)
+            mark = " (shipped)" if b["policy"] == chosen else ""
+            lines.append(f"| {sel_path.stem} | {Path(run).name}{mark} | {Path(b['policy']).stem} | "
+                         + " | ".join(fmt(r[c]) for c in COLS) + " |")
+            print(lines[-1], flush=True)
+        lines.append(f"| **{sel_path.stem}, mean +- sd over {len(per)} seeds** | | | "
+                     + " | ".join(spread([r[c] for r in per]) for c in COLS) + " |")
+        print(lines[-1], flush=True)
+    wall = time.perf_counter() - t0
+    table = "\n".join(lines)
+    cmd = " ".join(["python benchmarks/seed_rows.py", *map(str, args.selections), "--trials", str(args.trials)])
+    page = (f"# Every seed of the bundled recipe\n\nGenerated by `.venv/bin/{cmd}` in {wall:.0f} s (nothing "
+            f"here is typed by hand). EKF in the loop, evaluation seed 0. env rows: successes out of "
+            f"{args.trials}; test: the `test` suite's {len(test_files)} scenarios x both tasks, one trial each "
+            f"(success %). Each seed's snapshot is its best on the validation suite; the shipped one is the "
+            f"best over all seeds there.\n\n{table}\n")
+    if args.doc:
+        args.doc.write_text(page)
+        print(f"wrote {args.doc}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
