@@ -40,6 +40,46 @@ def free_udp_port(host: str = "127.0.0.1") -> int:
         return s.getsockname()[1]
 
 _RCVBUF = 4 * 1024 * 1024
+_HEADER_V2 = struct.Struct("<BBBBBBBHB")
+_CRC = struct.Struct("<H")
+_mcrf4xx = getattr(mavlink2, "mcrf4xx", None)  # fastcrc's X.25 CRC, where pymavlink has it
+
+
+class FramePacker:
+    """One message type packed straight from its field values: the MAVLink 2 frame that
+    pymavlink's `MAVLink.send(mav.<name>_encode(*values))` writes unsigned, byte for byte (the
+    payload in wire order, its trailing zero bytes cut but one, the X.25 CRC with the type's
+    crc_extra), without building the message object. For the SITL's periodic streams
+    (Link.send_fields). An array field takes a sequence (its first n items packed, as
+    pymavlink's pack indexes them)."""
+
+    def __init__(self, msg_cls):
+        self.msg_cls = msg_cls
+        self.msgid = int(msg_cls.id)
+        self.struct = msg_cls.unpacker
+        self.order = tuple(msg_cls.fieldnames.index(n) for n in msg_cls.ordered_fieldnames)
+        # {argument index: items} of the array fields (a char array is one bytes item)
+        self.arrays = {i: n for i, n in zip(self.order, msg_cls.lengths, strict=True)
+                       if n > 1 and msg_cls.fieldtypes[i] != "char"}
+        self.crc_extra = bytes([msg_cls.crc_extra])
+
+    def values(self, args) -> list:
+        """The struct's values in wire order."""
+        if not self.arrays:
+            return [args[i] for i in self.order]
+        out: list = []
+        for i in self.order:
+            n = self.arrays.get(i)
+            if n is None:
+                out.append(args[i])
+            else:
+                items = list(args[i][:n])
+                if len(items) < n:
+                    raise IndexError(f"{self.msg_cls.msgname}: {n} items expected")
+                out.extend(items)
+        return out
+
+
 BATCH_MAX_BYTES = 1472  # one Ethernet MTU of UDP payload (1500 - 20 IP - 8 UDP)
 
 
@@ -84,9 +124,91 @@ def _new_parser(sysid: int, compid: int) -> mavlink2.MAVLink:
     return p
 
 
+class _FastDecoder:
+    """The common case of valid_messages: a datagram of nothing but whole, unsigned MAVLink 2
+    frames of known types, each with a good CRC. Those are decoded here into the message
+    objects pymavlink's decode builds (same class, fields, _msgbuf, _payload, _crc, _header; its
+    field order and array handling, precomputed per type), without its byte-by-byte parser;
+    anything else (a bad byte, a MAVLink 1 or signed frame, an unknown id, a truncated end)
+    returns None and the whole datagram goes through pymavlink's robust parser, which counts
+    what is bad."""
+
+    def __init__(self):
+        self.types: dict[int, tuple] = {}
+        for mid, cls in mavlink2.mavlink_map.items():
+            lens, orders = list(cls.lengths), list(cls.orders)
+            if sum(lens) == len(lens):  # no arrays: field i is item orders[i]
+                plan = None
+                idx = tuple(orders)
+            else:  # pymavlink's array branch: (first item, length) per field
+                plan = tuple((sum(lens[:o]), lens[o]) for o in orders)
+                idx = None
+            has_bytes = any(t == "char" for t in cls.fieldtypes)
+            self.types[mid] = (cls, cls.unpacker, cls.unpacker.size, idx, plan, bytes([cls.crc_extra]), has_bytes)
+
+    def decode(self, data: bytes) -> list | None:
+        if _mcrf4xx is None:
+            return None
+        out = []
+        i, n = 0, len(data)
+        types = self.types
+        header = mavlink2.MAVLink_header
+        while i < n:
+            if n - i < 12 or data[i] != 253 or data[i + 2] != 0:
+                return None
+            mlen = data[i + 1]
+            end = i + 12 + mlen
+            if end > n:
+                return None
+            mid = data[i + 7] | (data[i + 8] << 8) | (data[i + 9] << 16)
+            spec = types.get(mid)
+            if spec is None:
+                return None
+            cls, unpacker, csize, idx, plan, crc_extra, has_bytes = spec
+            crc = data[end - 2] | (data[end - 1] << 8)
+            if _mcrf4xx(data[i + 1:end - 2] + crc_extra, 0xFFFF) != crc:
+                return None
+            payload = data[i + 10:end - 2]
+            if mlen < csize:
+                payload += bytes(csize - mlen)
+            elif mlen > csize:
+                payload = payload[:csize]
+            t = unpacker.unpack(payload)
+            if plan is None:
+                tlist = [t[o] for o in idx]
+            else:
+                tlist = [t[tip] if n == 1 or isinstance(t[tip], bytes) else list(t[tip:tip + n]) for tip, n in plan]
+            if has_bytes:
+                tlist = [e.rstrip(b"\x00") if isinstance(e, bytes) else e for e in tlist]
+            try:
+                m = cls(*tlist)
+            except Exception:
+                return None
+            msgbuf = bytearray(data[i:end])
+            m._signed = False
+            m._msgbuf = msgbuf
+            m._payload = msgbuf[6:-2]
+            m._crc = crc
+            m._header = header(mid, 0, data[i + 3], mlen, data[i + 4], data[i + 5], data[i + 6])
+            out.append(m)
+            i = end
+        return out
+
+
+_FAST = _FastDecoder()
+
+
 def valid_messages(data: bytes, sysid: int = 0, compid: int = 0) -> tuple[list, int]:
     """Parse one datagram on its own: (valid messages, bad segments). Used by the link and by
     anything that must predict what the link accepts."""
+    fast = _FAST.decode(bytes(data))
+    if fast:
+        return fast, 0
+    return valid_messages_robust(data, sysid, compid)
+
+
+def valid_messages_robust(data: bytes, sysid: int = 0, compid: int = 0) -> tuple[list, int]:
+    """valid_messages by pymavlink's robust parser alone (what the fast path must equal)."""
     p = _new_parser(sysid, compid)
     good, bad = [], 0
     try:
@@ -135,6 +257,7 @@ class Link:
         conn.first_byte = False
         self.mav = conn.mav
         self._sink = _FrameSink(conn)
+        self._coalescing = False
         self.mav.file = self._sink  # MAVLink.send writes its frames here
         self.datagram = isinstance(conn, mavutil.mavudp)
         self._server = self.datagram and bool(getattr(conn, "udp_server", False))
@@ -235,6 +358,43 @@ class Link:
     def send(self, msg) -> None:
         self.mav.send(msg)
 
+    def send_fields(self, packer: FramePacker, *values) -> None:
+        """Send one message from its field values (the order of pymavlink's <name>_encode):
+        what `send(mav.<name>_encode(*values))` sends, packed by `packer` (pymavlink itself
+        where the link signs or no fast CRC is installed)."""
+        mav = self.mav
+        if _mcrf4xx is None or mav.signing.sign_outgoing:
+            mav.send(packer.msg_cls(*values))
+            return
+        payload = packer.struct.pack(*packer.values(values))
+        body = payload.rstrip(b"\x00") or payload[:1]
+        mid = packer.msgid
+        header = _HEADER_V2.pack(253, len(body), 0, 0, mav.seq, mav.srcSystem, mav.srcComponent, mid & 0xFFFF,
+                                 mid >> 16)
+        frame = header + body + _CRC.pack(_mcrf4xx(header[1:] + body + packer.crc_extra, 0xFFFF))
+        self._sink.write(frame)
+        mav.seq = (mav.seq + 1) % 256
+        mav.total_packets_sent += 1
+        mav.total_bytes_sent += len(frame)
+        self.stats.sent += 1
+        if self._tlog is not None:
+            self._log_frame(frame)
+
+    def coalesce(self, on: bool) -> None:
+        """on: keep the frames sent from now on (batches included) buffered, written only when
+        the next would not fit BATCH_MAX_BYTES; off: write what is buffered now. The lockstep
+        SITL coalesces the ticks of a step its companion waits out anyway (fewer datagrams,
+        fewer wake-ups on both sides) and writes them before it waits."""
+        sink = self._sink
+        if on:
+            if sink.buf is None:
+                sink.buf = bytearray()
+            self._coalescing = True
+        elif self._coalescing:
+            self._coalescing = False
+            sink.flush()
+            sink.buf = None
+
     @contextmanager
     def batch(self) -> Iterator[None]:
         """Frames sent inside go out together (as few writes as fit BATCH_MAX_BYTES), in order,
@@ -254,6 +414,12 @@ class Link:
         self.stats.sent += 1
         if self._tlog is not None:
             self._log([msg])
+
+    def _log_frame(self, frame: bytes) -> None:
+        try:
+            self._tlog.write(struct.pack(">Q", int(self.clock.unix() * 1e6)) + frame)
+        except (OSError, ValueError, TypeError):
+            pass
 
     def _log(self, msgs) -> None:
         usec = int(self.clock.unix() * 1e6)

@@ -58,23 +58,38 @@ def msec(t_s: float) -> int:
 # The 50 Hz encoders write the frame changes out per component (FRD = (x, -y, -z) of FLU, NED =
 # (y, x, -z) of ENU: exactly frames.flu_to_frd / enu_to_ned, without building arrays).
 
+# Each `<name>_fields` gives the field values in the order of pymavlink's <name>_encode (the SITL
+# packs them with firmware_bridge.link.FramePacker); `<name>(mav, ...)` is the message object.
+
+def highres_imu_fields(t_s: float, gyro_flu, accel_flu) -> tuple:
+    g0, g1, g2 = gyro_flu
+    a0, a1, a2 = accel_flu
+    return (usec(t_s), float(a0), -float(a1), -float(a2), float(g0), -float(g1), -float(g2),
+            0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 20.0, HIGHRES_FIELDS_ACC_GYRO, 0)
+
+
 def highres_imu(mav, t_s: float, gyro_flu, accel_flu):
-    g0, g1, g2 = (float(c) for c in gyro_flu)
-    a0, a1, a2 = (float(c) for c in accel_flu)
-    return mav.highres_imu_encode(usec(t_s), a0, -a1, -a2, g0, -g1, -g2,
-                                  0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 20.0, HIGHRES_FIELDS_ACC_GYRO, 0)
+    return mav.highres_imu_encode(*highres_imu_fields(t_s, gyro_flu, accel_flu))
+
+
+def attitude_fields(t_s: float, quat_wxyz, omega_flu) -> tuple:
+    roll, pitch, yaw = frames.attitude_ned(quat_wxyz)
+    w0, w1, w2 = omega_flu
+    return msec(t_s), roll, pitch, yaw, float(w0), -float(w1), -float(w2)
 
 
 def attitude(mav, t_s: float, quat_wxyz, omega_flu):
-    roll, pitch, yaw = frames.attitude_ned(quat_wxyz)
-    w0, w1, w2 = (float(c) for c in omega_flu)
-    return mav.attitude_encode(msec(t_s), roll, pitch, yaw, w0, -w1, -w2)
+    return mav.attitude_encode(*attitude_fields(t_s, quat_wxyz, omega_flu))
+
+
+def local_position_ned_fields(t_s: float, pos_enu, vel_enu) -> tuple:
+    px, py, pz = pos_enu
+    vx, vy, vz = vel_enu
+    return msec(t_s), float(py), float(px), -float(pz), float(vy), float(vx), -float(vz)
 
 
 def local_position_ned(mav, t_s: float, pos_enu, vel_enu):
-    px, py, pz = (float(c) for c in pos_enu)
-    vx, vy, vz = (float(c) for c in vel_enu)
-    return mav.local_position_ned_encode(msec(t_s), py, px, -pz, vy, vx, -vz)
+    return mav.local_position_ned_encode(*local_position_ned_fields(t_s, pos_enu, vel_enu))
 
 
 def _acc_mm(sigma_m: float) -> int:
@@ -83,14 +98,18 @@ def _acc_mm(sigma_m: float) -> int:
 
 def gps_raw_int(mav, origin: frames.GeoOrigin, fix: PositionFix | None, t_s: float):
     """A fix, or (fix None) a NO_FIX report so ground stations show the outage."""
+    return mav.gps_raw_int_encode(*gps_raw_int_fields(origin, fix, t_s))
+
+
+def gps_raw_int_fields(origin: frames.GeoOrigin, fix: PositionFix | None, t_s: float) -> tuple:
     if fix is None:
-        return mav.gps_raw_int_encode(usec(t_s), GPS_FIX_NONE, 0, 0, 0, UINT16_MAX, UINT16_MAX, UINT16_MAX,
-                                      UINT16_MAX, 0, 0, 0, 0, 0, 0, 0)
+        return (usec(t_s), GPS_FIX_NONE, 0, 0, 0, UINT16_MAX, UINT16_MAX, UINT16_MAX, UINT16_MAX, 0, 0, 0, 0, 0, 0,
+                0)
     lat, lon, alt = origin.to_geodetic(fix.position_m)
     s = np.asarray(fix.sigma_m, dtype=float)
     ftype = GPS_FIX_RTK_FIXED if fix.source == "tank" else GPS_FIX_3D
-    return mav.gps_raw_int_encode(usec(fix.t_s), ftype, lat, lon, alt, UINT16_MAX, UINT16_MAX, UINT16_MAX,
-                                  UINT16_MAX, 255, alt, _acc_mm(max(s[0], s[1])), _acc_mm(s[2]), 0, 0, 0)
+    return (usec(fix.t_s), ftype, lat, lon, alt, UINT16_MAX, UINT16_MAX, UINT16_MAX, UINT16_MAX, 255, alt,
+            _acc_mm(max(s[0], s[1])), _acc_mm(s[2]), 0, 0, 0)
 
 
 def gps2_raw(mav, origin: frames.GeoOrigin, fix: UsblFix | None, t_s: float):
@@ -103,12 +122,20 @@ def gps2_raw(mav, origin: frames.GeoOrigin, fix: UsblFix | None, t_s: float):
                                UINT16_MAX, 255, 0, 0, 0, alt, _acc_mm(max(s[0], s[1])), _acc_mm(s[2]), 0, 0)
 
 
+def scaled_pressure_baro_fields(r: BaroReading) -> tuple:
+    return msec(r.t_s), frames.baro_pressure_hpa(r.altitude_m), 0.0, 2000, 0
+
+
 def scaled_pressure_baro(mav, r: BaroReading):
-    return mav.scaled_pressure_encode(msec(r.t_s), frames.baro_pressure_hpa(r.altitude_m), 0.0, 2000, 0)
+    return mav.scaled_pressure_encode(*scaled_pressure_baro_fields(r))
+
+
+def scaled_pressure_depth_fields(r: DepthReading) -> tuple:
+    return msec(r.t_s), frames.depth_pressure_hpa(r.depth_m), 0.0, 1500, 0
 
 
 def scaled_pressure_depth(mav, r: DepthReading):
-    return mav.scaled_pressure2_encode(msec(r.t_s), frames.depth_pressure_hpa(r.depth_m), 0.0, 1500, 0)
+    return mav.scaled_pressure2_encode(*scaled_pressure_depth_fields(r))
 
 
 @dataclass(frozen=True)
@@ -120,6 +147,10 @@ class RangeLayout:
 
 
 def obstacle_distance(mav, t_s: float, ranges_m, kind: str, layout: RangeLayout):
+    return mav.obstacle_distance_encode(*obstacle_distance_fields(t_s, ranges_m, kind, layout))
+
+
+def obstacle_distance_fields(t_s: float, ranges_m, kind: str, layout: RangeLayout) -> tuple:
     r = np.asarray(ranges_m, dtype=float)
     max_cm = int(round(RANGE_MAX_M * 100))
     d = [UINT16_MAX] * 72
@@ -128,19 +159,22 @@ def obstacle_distance(mav, t_s: float, ranges_m, kind: str, layout: RangeLayout)
         cm = max_cm + 1 if not math.isfinite(v) or v >= RANGE_MAX_M else int(round(max(v, 0.0) * 100))
         d[i] = min(cm, max_cm + 1)
     stype = SENSOR_LASER if kind == "lidar" else SENSOR_ULTRASOUND
-    return mav.obstacle_distance_encode(usec(t_s), stype, d, 0, 0, max_cm, float(layout.increment_deg),
-                                        float(layout.angle_offset_deg), FRAME_BODY_FRD)
+    return (usec(t_s), stype, d, 0, 0, max_cm, float(layout.increment_deg), float(layout.angle_offset_deg),
+            FRAME_BODY_FRD)
 
 
 def distance_sensor(mav, t_s: float, ranges_m, kind: str, beam_az_flu_rad):
+    return mav.distance_sensor_encode(*distance_sensor_fields(t_s, ranges_m, kind, beam_az_flu_rad))
+
+
+def distance_sensor_fields(t_s: float, ranges_m, kind: str, beam_az_flu_rad) -> tuple:
     r = np.nan_to_num(np.asarray(ranges_m, dtype=float), nan=RANGE_MAX_M)
     i = int(np.argmin(r))
     az_frd_deg = -math.degrees(float(beam_az_flu_rad[i]))
     orientation = int(round(az_frd_deg / 45.0)) % 8  # MAV_SENSOR_ROTATION_NONE .. YAW_315
     cm = int(round(min(max(r[i], 0.0), RANGE_MAX_M) * 100))
     stype = SENSOR_LASER if kind == "lidar" else SENSOR_ULTRASOUND
-    return mav.distance_sensor_encode(msec(t_s), 0, int(RANGE_MAX_M * 100), cm, stype, 0, orientation, 255,
-                                      0.0, 0.0, [0.0, 0.0, 0.0, 0.0], 0)
+    return (msec(t_s), 0, int(RANGE_MAX_M * 100), cm, stype, 0, orientation, 255, 0.0, 0.0, [0.0, 0.0, 0.0, 0.0], 0)
 
 
 # --- decoding (companion side) ------------------------------------------------------------------

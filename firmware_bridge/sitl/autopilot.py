@@ -154,6 +154,9 @@ class SitlAutopilot:
         self.intervals: dict[int, int] = {mid: streams.ticks_of_hz(hz, self.dt) for mid, hz in DEFAULT_RATES_HZ.items()}
         self.sensors = SensorBuffer()
         self.sent_at: dict[int, int] = {}  # stream id -> tick it was last sent at
+        self._grid_key: tuple | None = None  # the intervals _grid was computed from
+        self._grid = 1
+        self.due_plan: tuple = ((), ())  # streams.send_due's (intervals, enabled streams)
         self.param_server = param_protocol.ParamServer(self.params, self.mav, self.cfg.params_per_tick)
         self._status_tokens = self.cfg.statustext_per_s
         self._status_wall = self.clock.monotonic()
@@ -240,10 +243,14 @@ class SitlAutopilot:
         lockstep boundary, so every message still goes out at its own instant."""
         if self.cfg.speedup == 1.0 or self.cfg.max_chunk_ticks <= 1:
             return 1
-        g = self.cfg.max_chunk_ticks
-        for k in self.intervals.values():
-            if k:
-                g = math.gcd(g, k)
+        key = tuple(self.intervals.values())
+        if key != self._grid_key:  # the streams' grid, recomputed when an interval changes
+            g = self.cfg.max_chunk_ticks
+            for k in key:
+                if k:
+                    g = math.gcd(g, k)
+            self._grid_key, self._grid = key, g
+        g = self._grid
         n = self.stats.ticks
         c = g - n % g  # back onto the streams' grid
         if self.lockstep.active(self.clock.monotonic(), self.guided_armed()):
@@ -264,6 +271,7 @@ class SitlAutopilot:
             blocked = ls.blocked(self.t, self.dt, now, self.guided_armed())
             if not blocked and now >= self._deadline:
                 break
+            self.link.coalesce(False)  # all that is held goes out before any wait
             if blocked:
                 if t_wait0 is None:
                     t_wait0 = now
@@ -328,10 +336,16 @@ class SitlAutopilot:
         self.sensors.collect(self.sim.drain_measurements())
         guided.check_landed(self)
         # lockstep holds the sim here: the snapshot goes out with this tick's telemetry
-        at_boundary = self.lockstep.blocked(self.t, self.dt, now, self.guided_armed())
-        with self.link.batch():  # this tick's telemetry: one datagram
+        ls, guided_armed = self.lockstep, self.guided_armed()
+        at_boundary = ls.blocked(self.t, self.dt, now, guided_armed)
+        # within a lockstep step the companion waits for the boundary anyway: the ticks'
+        # telemetry is coalesced into full datagrams, all written at the boundary at the latest
+        self.link.coalesce(not at_boundary and ls.active(now, guided_armed))
+        with self.link.batch():  # this tick's telemetry: one datagram (or coalesced)
             self.param_server.send_queued()
             streams.send_due(self, LOCKSTEP_SNAPSHOT if at_boundary else ())
+        if at_boundary:
+            self.link.coalesce(False)
 
     # -- reporting -------------------------------------------------------------------------
     def summary(self) -> dict:

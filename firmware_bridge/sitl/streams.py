@@ -17,12 +17,26 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from controllers.beams import N_RANGES
 from controllers.rotation import yaw_of_quat
 from firmware_bridge import frames, telemetry
+from firmware_bridge.link import FramePacker
 from firmware_bridge.sitl import health
 
 M = mavlink
 # AUTOPILOT_VERSION capabilities: PARAM_FLOAT | COMMAND_INT | SET_POSITION_TARGET_LOCAL_NED | MAVLINK2
 CAPABILITIES = (M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
                 | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2)
+
+
+# the periodic streams, packed from their field values (FramePacker: the same bytes as pymavlink's)
+_P_ATTITUDE = FramePacker(M.MAVLink_attitude_message)
+_P_LOCAL_POSITION = FramePacker(M.MAVLink_local_position_ned_message)
+_P_HIGHRES_IMU = FramePacker(M.MAVLink_highres_imu_message)
+_P_PRESSURE = FramePacker(M.MAVLink_scaled_pressure_message)
+_P_PRESSURE2 = FramePacker(M.MAVLink_scaled_pressure2_message)
+_P_GPS_RAW = FramePacker(M.MAVLink_gps_raw_int_message)
+_P_GLOBAL_POSITION = FramePacker(M.MAVLink_global_position_int_message)
+_P_OBSTACLE_DISTANCE = FramePacker(M.MAVLink_obstacle_distance_message)
+_P_DISTANCE_SENSOR = FramePacker(M.MAVLink_distance_sensor_message)
+_P_POSITION_TARGET = FramePacker(M.MAVLink_position_target_local_ned_message)
 
 
 def ticks_of_hz(hz: float, dt_s: float) -> int:
@@ -83,7 +97,7 @@ def _attitude(ap, forced):
     att, sim = ap.sensors.att, ap.sim
     q = att.quat_wxyz if att is not None else sim.d.qpos[3:7]
     ta = att.t_s if att is not None else ap.t
-    ap.mav.send(telemetry.attitude(ap.mav, ta, q, sim.d.qvel[3:6]))
+    ap.link.send_fields(_P_ATTITUDE, *telemetry.attitude_fields(ta, q, sim.d.qvel[3:6]))
 
 
 def _attitude_quaternion(ap, forced):
@@ -95,7 +109,8 @@ def _attitude_quaternion(ap, forced):
 
 
 def _local_position(ap, forced):
-    ap.mav.send(telemetry.local_position_ned(ap.mav, ap.t, ap.sim.d.qpos[0:3], ap.sim.d.qvel[0:3]))
+    d = ap.sim.d
+    ap.link.send_fields(_P_LOCAL_POSITION, *telemetry.local_position_ned_fields(ap.t, d.qpos[0:3], d.qvel[0:3]))
 
 
 def _global_position(ap, forced):
@@ -105,8 +120,9 @@ def _global_position(ap, forced):
     lat, lon, alt = ap.cfg.origin.to_geodetic(p)
     vn = frames.enu_to_ned(v)
     hdg = math.degrees(frames.yaw_enu_to_ned(yaw_of_quat(ap.sim.d.qpos[3:7]))) % 360.0
-    ap.mav.global_position_int_send(telemetry.msec(ap.t), lat, lon, alt, int(round((p[2] - ap.home[2]) * 1e3)),
-                                    *(int(round(float(c) * 100)) for c in vn), int(round(hdg * 100)) % 36000)
+    ap.link.send_fields(_P_GLOBAL_POSITION, telemetry.msec(ap.t), lat, lon, alt,
+                        int(round((p[2] - ap.home[2]) * 1e3)), *(int(round(float(c) * 100)) for c in vn),
+                        int(round(hdg * 100)) % 36000)
 
 
 def _mean3(rows) -> tuple[float, float, float]:
@@ -124,8 +140,8 @@ def _mean3(rows) -> tuple[float, float, float]:
 def _highres_imu(ap, forced):
     s = ap.sensors
     if s.imu:
-        ap.mav.send(telemetry.highres_imu(ap.mav, s.imu[-1].t_s, _mean3([m.gyro_radps for m in s.imu]),
-                                          _mean3([m.accel_mps2 for m in s.imu])))
+        ap.link.send_fields(_P_HIGHRES_IMU, *telemetry.highres_imu_fields(
+            s.imu[-1].t_s, _mean3([m.gyro_radps for m in s.imu]), _mean3([m.accel_mps2 for m in s.imu])))
         s.imu = []
 
 
@@ -133,16 +149,22 @@ def _fix(mid: int, ap, forced):
     s, t = ap.sensors, ap.t
     gps = mid == M.MAVLINK_MSG_ID_GPS_RAW_INT
     fix, last_t = (s.pos_fix, s.pos_fix_t) if gps else (s.usbl_fix, s.usbl_fix_t)
-    enc = telemetry.gps_raw_int if gps else telemetry.gps2_raw
     if fix is not None:
-        ap.mav.send(enc(ap.mav, ap.cfg.origin, fix, t))
+        _send_fix(ap, gps, fix, t)
     elif forced or (t - last_t > 1.0 and t - s.nofix_sent.get(mid, -math.inf) >= 1.0):
         s.nofix_sent[mid] = t
-        ap.mav.send(enc(ap.mav, ap.cfg.origin, None, t))
+        _send_fix(ap, gps, None, t)
     if gps:
         s.pos_fix = None
     else:
         s.usbl_fix = None
+
+
+def _send_fix(ap, gps: bool, fix, t: float) -> None:
+    if gps:
+        ap.link.send_fields(_P_GPS_RAW, *telemetry.gps_raw_int_fields(ap.cfg.origin, fix, t))
+    else:
+        ap.mav.send(telemetry.gps2_raw(ap.mav, ap.cfg.origin, fix, t))
 
 
 def _gps_raw(ap, forced):
@@ -155,13 +177,13 @@ def _gps2_raw(ap, forced):
 
 def _baro(ap, forced):
     if ap.sensors.baro is not None:
-        ap.mav.send(telemetry.scaled_pressure_baro(ap.mav, ap.sensors.baro))
+        ap.link.send_fields(_P_PRESSURE, *telemetry.scaled_pressure_baro_fields(ap.sensors.baro))
         ap.sensors.baro = None
 
 
 def _depth(ap, forced):
     if ap.sensors.depth is not None:
-        ap.mav.send(telemetry.scaled_pressure_depth(ap.mav, ap.sensors.depth))
+        ap.link.send_fields(_P_PRESSURE2, *telemetry.scaled_pressure_depth_fields(ap.sensors.depth))
         ap.sensors.depth = None
 
 
@@ -176,13 +198,13 @@ def _ranges(ap):
 def _obstacle_distance(ap, forced):
     r, kind = _ranges(ap)
     layout = ap.range_layouts.get(kind, telemetry.RangeLayout(0.0, 0.0))
-    ap.mav.send(telemetry.obstacle_distance(ap.mav, ap.t, r, kind, layout))
+    ap.link.send_fields(_P_OBSTACLE_DISTANCE, *telemetry.obstacle_distance_fields(ap.t, r, kind, layout))
 
 
 def _distance_sensor(ap, forced):
     r, kind = _ranges(ap)
     az = ap.beam_az.get(kind, np.zeros(N_RANGES))
-    ap.mav.send(telemetry.distance_sensor(ap.mav, ap.t, r, kind, az))
+    ap.link.send_fields(_P_DISTANCE_SENSOR, *telemetry.distance_sensor_fields(ap.t, r, kind, az))
 
 
 def send_position_target(ap) -> None:
@@ -195,8 +217,8 @@ def send_position_target(ap) -> None:
         mask, yaw = 0x09C7, frames.yaw_enu_to_ned(sp.yaw_rad)
     elif not math.isnan(sp.yaw_rate_radps):
         mask, yaw_rate = 0x05C7, -sp.yaw_rate_radps
-    ap.mav.position_target_local_ned_send(telemetry.msec(ap.t), M.MAV_FRAME_LOCAL_NED, mask, 0.0, 0.0, 0.0,
-                                          float(v[0]), float(v[1]), float(v[2]), 0.0, 0.0, 0.0, yaw, yaw_rate)
+    ap.link.send_fields(_P_POSITION_TARGET, telemetry.msec(ap.t), M.MAV_FRAME_LOCAL_NED, mask, 0.0, 0.0, 0.0,
+                        float(v[0]), float(v[1]), float(v[2]), 0.0, 0.0, 0.0, yaw, yaw_rate)
 
 
 def _position_target(ap, forced):
@@ -248,11 +270,23 @@ def send_due(ap, also: tuple[int, ...] = ()) -> None:
     """The streams due at this tick (the chunking lands on every due tick), and those in `also`
     (the lockstep snapshot at a boundary), in table order: LOCAL_POSITION_NED last."""
     n = ap.stats.ticks
-    for s in STREAMS:
-        k = ap.intervals.get(s.id, 0)
-        if (k and n % k == 0) or s.id in also:
-            s.encode(ap, False)
-            ap.sent_at[s.id] = n
+    if also:
+        for s in STREAMS:
+            k = ap.intervals.get(s.id, 0)
+            if (k and n % k == 0) or s.id in also:
+                s.encode(ap, False)
+                ap.sent_at[s.id] = n
+        return
+    key, plan = ap.due_plan
+    now = tuple(ap.intervals.items())
+    if now != key:  # the enabled streams in table order, rebuilt when an interval changes
+        plan = tuple((s.encode, s.id, k) for s in STREAMS if (k := ap.intervals.get(s.id, 0)))
+        ap.due_plan = (now, plan)
+    sent_at = ap.sent_at
+    for encode, mid, k in plan:
+        if n % k == 0:
+            encode(ap, False)
+            sent_at[mid] = n
 
 
 def send_stream(ap, mid: int, forced: bool = False) -> None:
