@@ -312,6 +312,83 @@ def test_batch_nav_sampling_is_tick_by_tick_sampling(control_hz):
     assert a.rng.standard_normal() == b.rng.standard_normal()
 
 
+
+def _same_messages(ref, got):
+    """The same messages, bit for bit and type for type (arrays, numpy scalars, floats)."""
+    assert len(got) == len(ref)
+    for x, y in zip(ref, got, strict=True):
+        assert type(x) is type(y)
+        for f in x.__dataclass_fields__:
+            u, w = getattr(x, f), getattr(y, f)
+            assert type(u) is type(w), (f, type(u), type(w))
+            if isinstance(u, str):
+                assert u == w
+            else:
+                assert np.asarray(u).tobytes() == np.asarray(w).tobytes(), (type(x).__name__, f, u, w)
+
+
+@pytest.mark.parametrize("chunk", [1, 2, 3, 7, 20, 24, 25])
+def test_batch_nav_sampling_per_tick_form_is_the_array_form(chunk):
+    """sample_batch's per-tick form (short batches) == its array form, bit for bit, over random
+    records through air, the surface band and water; biases and stream end in the same state."""
+    from controllers.noise import profile
+    from sim.fast import nav as fast_nav
+    from sim.nav_sensors import NavSensors
+
+    rng = np.random.default_rng(1)
+    n = 400
+    rec = np.zeros((n, fast.REC_SIZE))
+    rec[:, 0] = np.arange(1, n + 1) / 100.0
+    rec[:, 1:4] = rng.uniform(-2, 2, (n, 3))
+    rec[:, 3] = np.linspace(1.5, -1.5, n)
+    q = rng.normal(size=(n, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    rec[:, 4:8] = q
+    for i in range(n):
+        m = np.zeros(9)
+        mujoco.mju_quat2Mat(m, q[i])
+        rec[i, 8:17] = m
+    rec[:, 17:23] = rng.normal(size=(n, 6))
+    a = NavSensors(profile("tank"), 100.0, 0.0, np.random.default_rng(7))
+    b = NavSensors(profile("tank"), 100.0, 0.0, np.random.default_rng(7))
+    ref, got = [], []
+    for s in range(0, n, chunk):
+        ref += fast_nav.sample_batch_arrays(a, rec[s:s + chunk], 3 + s)
+        got += fast_nav.sample_batch(b, rec[s:s + chunk], 3 + s)
+    assert {type(x).__name__ for x in ref} >= {
+        "ImuSample", "AttitudeSample", "PositionFix", "UsblFix", "DepthReading", "BaroReading"}
+    _same_messages(ref, got)
+    assert a.gyro_bias.tobytes() == b.gyro_bias.tobytes()
+    assert a.accel_bias.tobytes() == b.accel_bias.tobytes()
+    assert a.rng.standard_normal() == b.rng.standard_normal()
+
+
+def test_two_tick_flight_measurements_do_not_depend_on_the_batch_form(env1, monkeypatch):
+    """A whole air -> water -> air flight in 2-tick sim.step calls (the SITL's): the per-tick
+    form of the sensor batch gives the messages the array form gives, bit for bit."""
+    from sim.fast import nav as fast_nav
+
+    def flight():
+        sim = Simulator(env1, SimConfig(backend="c"), seed=5)
+        sim.reset((0.0, 0.0, 0.6))
+        ctrl = GeometricController(sim.p)
+        out = []
+        for k in range(50):
+            v, rate = mission(k)
+            sim.set_controller(ControllerHook(ctrl, VelocitySetpoint(v, yaw_rate_radps=rate), sim.dt_ctrl_s))
+            for _ in range(10):
+                sim.step(0.02)
+            out += sim.drain_measurements()
+        return out, snapshot(sim)
+
+    got, end = flight()
+    monkeypatch.setattr(fast_nav, "SCALAR_MAX_TICKS", 0)  # every batch through the array form
+    ref, end_ref = flight()
+    assert {type(x).__name__ for x in ref} >= {"ImuSample", "PositionFix", "UsblFix", "DepthReading",
+                                               "BaroReading"}
+    _same_messages(ref, got)
+    assert end.tobytes() == end_ref.tobytes()
+
 @pytest.mark.parametrize("scn_name", ["env1", "env2"])
 def test_obs_ranges_match_the_numpy_sensors(scn_name, request):
     """The 20 observation ranges by C == RangeSensors + reduce_to_obs, over random poses in

@@ -26,10 +26,125 @@ from controllers.measurements import (
 )
 from sim.nav_sensors import _G_W, NavSensors
 
+# Batches up to this many ticks go through the per-tick form below; longer ones through the
+# array form (numpy's per-call cost pays off there). Both give the same messages bit for bit.
+SCALAR_MAX_TICKS = 24
+
+
+def _constants(nav: NavSensors) -> tuple:
+    """What sample_batch needs of nav's noise profile, computed once per NavSensors (with the
+    same Python expressions as the array form, so the same floats)."""
+    c = nav.__dict__.get("_batch_constants")
+    if c is not None and c[0] is nav.noise:
+        return c[1]
+    nz = nav.noise
+    im = nz.imu
+    dt = nav.k_imu * nav.dt_s
+    pz = nz.positioning
+    k = (nav.k_imu, nav.k_pos, nav.k_usbl, nav.k_depth, nav.k_baro,
+         pz.min_height_m, nz.usbl.min_depth_m, nz.depth.min_depth_m, nz.baro.min_height_m,
+         im.gyro_bias_random_walk_radps2rthz * math.sqrt(dt),
+         im.accel_bias_random_walk_mps3rthz * math.sqrt(dt),
+         im.gyro_noise_density_radpsrthz / math.sqrt(dt),
+         im.accel_noise_density_mps2rthz / math.sqrt(dt),
+         tuple(float(v) for v in np.asarray(pz.sigma_m)))
+    nav.__dict__["_batch_constants"] = (nz, k)
+    return k
+
 
 def sample_batch(nav: NavSensors, rec: np.ndarray, first_tick: int) -> list[Measurement]:
     """Messages of ticks first_tick + 1 ... first_tick + len(rec); rec rows are the kernel's
-    per-tick record (sim.fast.loader.REC). Updates nav's IMU biases as the ticks would."""
+    per-tick record (sim.fast.loader.REC). Updates nav's IMU biases as the ticks would.
+
+    Short batches (the SITL's 2-tick steps) are done per tick on Python floats: the same IEEE
+    operations, in the same order, on the same draws as sample_batch_arrays (one
+    standard_normal call for the batch, the bias walks as running sums, R^T (a - g) by the
+    same einsum on the same rows), without its ~40 numpy calls per batch."""
+    n = len(rec)
+    if n == 0:
+        return []
+    if n > SCALAR_MAX_TICKS:
+        return sample_batch_arrays(nav, rec, first_tick)
+    (k_imu, k_pos, k_usbl, k_depth, k_baro, pos_min, usbl_min, depth_min, baro_min,
+     cgw, caw, cgn, can, (s0, s1, s2)) = _constants(nav)
+    rows = rec.tolist()
+    wz = nav.water_z
+    flags = []
+    imu_idx = []
+    total = 0
+    tick = first_tick
+    for i in range(n):
+        tick += 1
+        h = rows[i][3] - wz
+        f_imu = tick % k_imu == 0
+        f_fix = tick % k_pos == 0 and h > pos_min
+        f_usbl = tick % k_usbl == 0 and -h > usbl_min
+        f_depth = tick % k_depth == 0 and -h > depth_min
+        f_baro = tick % k_baro == 0 and h > baro_min
+        if f_imu:
+            imu_idx.append(i)
+            total += 12
+        total += 3 * f_fix + 3 * f_usbl + f_depth + f_baro
+        flags.append((h, f_imu, f_fix, f_usbl, f_depth, f_baro))
+    za = nav.rng.standard_normal(total)
+    z = za.tolist()
+    nz = nav.noise
+    pz, uz, dz, bz = nz.positioning, nz.usbl, nz.depth, nz.baro
+    if imu_idx:
+        idx = np.array(imu_idx, dtype=np.intp)
+        rot = rec[idx, 8:17].reshape(-1, 3, 3)
+        fb = np.einsum("kji,kj->ki", rot, rec[idx, 20:23] - _G_W).tolist()
+        quat_rows = list(rec[idx, 4:8])
+        gb0, gb1, gb2 = nav.gyro_bias.tolist()
+        ab0, ab1, ab2 = nav.accel_bias.tolist()
+    out: list[Measurement] = []
+    o = ki = 0
+    for i in range(n):
+        h, f_imu, f_fix, f_usbl, f_depth, f_baro = flags[i]
+        r = rows[i]
+        t_s = r[0]
+        if f_imu:
+            gb0 += cgw * z[o]
+            gb1 += cgw * z[o + 1]
+            gb2 += cgw * z[o + 2]
+            ab0 += caw * z[o + 3]
+            ab1 += caw * z[o + 4]
+            ab2 += caw * z[o + 5]
+            f = fb[ki]
+            gyro = np.array([r[17] + gb0 + cgn * z[o + 6], r[18] + gb1 + cgn * z[o + 7],
+                             r[19] + gb2 + cgn * z[o + 8]])
+            accel = np.array([f[0] + ab0 + can * z[o + 9], f[1] + ab1 + can * z[o + 10],
+                              f[2] + ab2 + can * z[o + 11]])
+            out.append(ImuSample(t_s, gyro, accel))
+            out.append(AttitudeSample(t_s, quat_rows[ki]))
+            ki += 1
+            o += 12
+        if f_fix:
+            p = np.array([r[1] + s0 * z[o], r[2] + s1 * z[o + 1], r[3] + s2 * z[o + 2]])
+            out.append(PositionFix(t_s, p, np.asarray(pz.sigma_m), pz.source))
+            o += 3
+        if f_usbl:  # 2 Hz: exactly as the array form (and sample()) computes it
+            pos = rec[i, 1:4]
+            slant = float(np.linalg.norm(pos - np.asarray(uz.transceiver_m)))
+            sig = np.full(3, uz.sigma_floor_m + uz.sigma_fraction_of_range * slant)
+            out.append(UsblFix(t_s, pos + sig * za[o:o + 3], sig))
+            o += 3
+        if f_depth:
+            out.append(DepthReading(t_s, np.float64(-h + dz.sigma_m * z[o]), dz.sigma_m))
+            o += 1
+        if f_baro:
+            out.append(BaroReading(t_s, np.float64(h + bz.sigma_m * z[o]), bz.sigma_m))
+            o += 1
+    if imu_idx:
+        nav.gyro_bias[:] = (gb0, gb1, gb2)
+        nav.accel_bias[:] = (ab0, ab1, ab2)
+    return out
+
+
+def sample_batch_arrays(nav: NavSensors, rec: np.ndarray, first_tick: int) -> list[Measurement]:
+    """The array form of sample_batch (its reference: tests/test_sim_fast.py checks the two give
+    the same messages bit for bit). Fewer Python operations per tick, more numpy calls per
+    batch: the faster of the two for long batches."""
     n = len(rec)
     if n == 0:
         return []
