@@ -126,6 +126,8 @@ def main() -> int:
     ap.add_argument("--trials", type=int, default=100)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--rerun", action="store_true")
+    ap.add_argument("--localization", choices=("both", "ekf", "truth"), default="both",
+                    help="which localization modes get a section (default both)")
     args = ap.parse_args()
     PLOTS.mkdir(parents=True, exist_ok=True)
     bundled_runs = [f"bundled:{d.name}" for d in sorted(BUNDLED.iterdir()) if (d / "progress.csv").exists()]
@@ -133,7 +135,7 @@ def main() -> int:
                     "--title", "bundled policies: learning curves (progress.csv)"], cwd=ROOT, check=True)
     sections = []
     all_rows = []
-    for loc in ("ekf", "truth"):
+    for loc in ("ekf", "truth") if args.localization == "both" else (args.localization,):
         shown, out, wall = run_table(loc, args.trials, args.workers, args.rerun)
         src = ROOT / "out" / "eval" / loc
         rows = []
@@ -189,14 +191,16 @@ def main() -> int:
         "table is the paper's success count where the paper reports that row.",
         "",
         "How the learned policies were made (the same recipe for all four algorithms, in",
-        "huauv_stack/bundled/*/train.toml and COMMAND): `huauv train` in env1 plus 20 procedural",
-        "scenarios, never env2, with the `[imitation]` table of docs/agents.md. The demonstrator is",
+        "huauv_stack/bundled/*/train.toml and COMMAND, benchmarks/recipes/bundled.toml): `huauv train`",
+        "in env1 plus the first 200 scenarios of the generated `train` suite, never env2, three seeds",
+        "per algorithm, with the `[imitation]` table of docs/agents.md. The demonstrator is",
         "`bba-glide`, our BBA with observation-only vertical decisions and smooth speeds:",
         "- noisy demonstrations first;",
         "- then behaviour cloning;",
         "- then the algorithm's own updates with a TD3+BC actor term and DAgger labels;",
-        "- the snapshot is chosen in env1 with other trial seeds (benchmarks/select_checkpoint.py,",
-        "  SELECTION.md beside each policy).",
+        "- the seed and snapshot are chosen on the `validation` suite (benchmarks/select_checkpoint.py",
+        "  --suite validation, SELECTION.md beside each policy); every seed's rows, as mean and",
+        "  spread, and the `test` suite are in [results_seeds.md](results_seeds.md).",
         "",
         "This is not the paper's pure RL from scratch. The earlier pure-RL recipe (400 episodes, a",
         "gradient step every 4 env steps, about 1/40 of the paper's gradient steps) scored 0 on most",

@@ -32,7 +32,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from huauv_stack.learn.evaluation import run_row  # noqa: E402
+from huauv_stack.learn.evaluation import run_row, sha256_file  # noqa: E402
 
 BUNDLED = ROOT / "huauv_stack" / "bundled"
 TASKS = ("air-water", "water-air")
@@ -74,11 +74,14 @@ def main() -> int:
     ap.add_argument("--last", type=int, default=0, help="only the last N snapshots of each run (default all)")
     ap.add_argument("--suite", choices=("validation",), help="select on this generated suite instead of --scenario")
     ap.add_argument("--trials-per-scenario", type=int, default=1, help="with --suite (default 1)")
+    ap.add_argument("--cache", type=Path, help="a JSON file of earlier results, keyed by the snapshot's sha256 and "
+                    "the selection's settings: a snapshot already evaluated the same way is not flown again")
     ap.add_argument("--json", type=Path, help="write every snapshot's result and the chosen one here")
     ap.add_argument("--install", metavar="NAME", help="install the best as huauv_stack/bundled/NAME")
     ap.add_argument("--install-dir", type=Path, default=BUNDLED, help="where --install puts NAME (default the bundle)")
     args = ap.parse_args()
     results = []
+    cache = json.loads(args.cache.read_text()) if args.cache and args.cache.exists() else {}
     files: list[Path] = []
     if args.suite:
         import tempfile
@@ -91,6 +94,13 @@ def main() -> int:
         if not snaps:
             ap.error(f"{run}: no policies/episode_*.npz snapshots (is it a huauv train run folder?)")
         for snap in snaps[-args.last:] if args.last else snaps:
+            key = "|".join([sha256_file(snap), args.suite or args.scenario, str(args.trials_per_scenario if args.suite
+                                                                               else args.trials), str(args.seed)])
+            if key in cache:
+                r = {**cache[key], "policy": str(snap.resolve()), "run": str(run)}
+                results.append(r)
+                print(json.dumps(r), "(cached)", flush=True)
+                continue
             if args.suite:
                 r = evaluate_suite(snap.resolve(), args.suite, files, args.trials_per_scenario, args.seed,
                                    args.workers)
@@ -98,6 +108,9 @@ def main() -> int:
                 r = evaluate(snap.resolve(), args.scenario, args.trials, args.seed, args.workers)
             r["run"] = str(run)
             results.append(r)
+            if args.cache:
+                cache[key] = r
+                args.cache.write_text(json.dumps(cache, indent=1) + "\n")
             print(json.dumps(r), flush=True)
     best = max(results, key=lambda r: (r["successes"], -(r["mean_time_s"] or 1e9), r["policy"]))
     header = f"{'snapshot':60s} {'A-W':>4s} {'W-A':>4s} {'A-W time (s)':>13s}"
