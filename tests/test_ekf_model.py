@@ -42,6 +42,29 @@ def test_process_matches_casadi(seed):
         np.testing.assert_allclose(g, np.array(r).reshape(g.shape), rtol=1e-12, atol=1e-12)
 
 
+
+def test_filter_process_is_the_generated_process_bit_for_bit():
+    """filter.process (the hand-written fast form the filter runs) == gen.process, every output
+    byte for byte (signed zeros included), over random states, forces, attitudes (identity and
+    its negative among them) and intervals; and the filter's measurement Jacobians are the
+    generated ones."""
+    from huauv_stack.companion.ekf import filter as ekf_filter
+
+    rng = np.random.default_rng(11)
+    for i in range(5000):
+        x = rng.standard_normal(9) * rng.choice([1e-3, 1.0, 1e3])
+        f_b = rng.standard_normal(3) * 5 + np.array([0, 0, 9.81])
+        q = _rand_quat(rng) if i % 5 else np.array([1.0, 0.0, 0.0, 0.0]) * rng.choice([1.0, -1.0])
+        dt = float(rng.choice([0.01, 0.02, rng.uniform(1e-4, 0.5)]))
+        ref = gen.process(x, f_b, q, dt, 9.81)
+        got = ekf_filter.process(x, f_b, q, dt, 9.81)
+        for r, g in zip(ref, got, strict=True):
+            assert g.shape == r.shape and g.tobytes() == r.tobytes(), i
+    x = rng.standard_normal(9)
+    assert ekf_filter._H_POSITION.tobytes() == gen.meas_position(x)[1].tobytes()
+    assert ekf_filter._H_DEPTH.tobytes() == gen.meas_depth(x, 0.3)[1].tobytes()
+    assert ekf_filter._H_BARO.tobytes() == gen.meas_baro(x, 0.3)[1].tobytes()
+
 def test_process_jacobian_matches_finite_differences():
     rng = np.random.default_rng(7)
     x = rng.standard_normal(9)
@@ -129,3 +152,50 @@ def test_runtime_imports_no_casadi_mujoco_torch():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == ""
+
+
+def _generated_filter(monkeypatch):
+    """Make RelativeEkf run on the generated functions themselves (gen.process, gen.meas_*):
+    the reference its fast forms must reproduce."""
+    from huauv_stack.companion.ekf import filter as ekf_filter
+
+    monkeypatch.setattr(ekf_filter, "process", gen.process)
+
+    orig_apply = ekf_filter.RelativeEkf._apply
+
+    def apply(self, source, t, z, h, H, R):  # h, H of gen.meas_depth / meas_baro / meas_position
+        if len(z) == 1:
+            fun = gen.meas_depth if source == "depth" else gen.meas_baro
+            h, H = fun(self.x, self.params.water_z_m)
+        elif source in ("position", "usbl"):
+            h, H = gen.meas_position(self.x)
+        return orig_apply(self, source, t, z, h, H, R)
+
+    monkeypatch.setattr(ekf_filter.RelativeEkf, "_apply", apply)
+
+
+@pytest.mark.parametrize("seed", [0, 3])
+def test_filter_on_fast_forms_is_the_filter_on_generated_functions(seed, monkeypatch):
+    """A whole synthetic air -> water -> air flight (IMU, attitude, positioning, USBL, depth,
+    barometer) through RelativeEkf: with its fast process and constant Jacobians, and again on
+    gen.process and gen.meas_*; every state and covariance after every message bit for bit."""
+    from huauv_stack.companion.ekf.filter import RelativeEkf
+    from huauv_stack.companion.ekf.params import EkfParams
+    from huauv_stack.companion.ekf.synthetic import synthetic_flight
+
+    flight = synthetic_flight(seed)
+
+    def run():
+        ekf = RelativeEkf(EkfParams.from_profile("tank", water_z_m=flight.water_z))
+        out = []
+        for m in flight.messages:
+            ekf.process(m)
+            out.append(ekf.x.tobytes() + ekf.P.tobytes())
+        return out, dict(ekf.accepted), dict(ekf.rejected)
+
+    fast, acc, rej = run()
+    _generated_filter(monkeypatch)
+    ref, acc_ref, rej_ref = run()
+    assert {"imu", "position", "usbl", "depth", "baro"} <= set(acc)
+    assert (acc, rej) == (acc_ref, rej_ref)
+    assert fast == ref

@@ -49,6 +49,17 @@ _I9 = np.eye(NX)
 _HUGE = 1e100  # an innovation beyond this (m) is an outlier without arithmetic
 
 
+def _constant(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
+
+
+# the measurement Jacobians are constant: the generated functions' own, computed once
+_H_POSITION = _constant(gen.meas_position(np.zeros(NX))[1])
+_H_DEPTH = _constant(gen.meas_depth(np.zeros(NX), 0.0)[1])
+_H_BARO = _constant(gen.meas_baro(np.zeros(NX), 0.0)[1])
+
+
 # ----------------------------------------------------------------------------- pure functions
 
 
@@ -60,12 +71,70 @@ def process_noise_diag(dt: float, params: EkfParams) -> np.ndarray:
     return np.array([acc, acc, acc, bias, bias, bias, att, att, att])
 
 
+def process(x, f_b, q, dt: float, g: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """gen.process (x_next, F, G) written by hand for speed: the generated function's scalar
+    operations, in its order (so the same floats, bit for bit: tests/test_ekf_model.py), with
+    the arrays built in one call each instead of zeros + fancy-index assignment."""
+    x0, x1, x2, v0, v1, v2, b0, b1, b2 = np.asarray(x, dtype=float).reshape(-1).tolist()
+    f0, f1, f2 = np.asarray(f_b, dtype=float).reshape(-1).tolist()
+    q0, q1, q2, q3 = np.asarray(q, dtype=float).reshape(-1).tolist()
+    dt = float(dt)
+    g = float(g)
+    r00 = 1.0 - 2.0 * (q2 * q2 + q3 * q3)
+    r01 = 2.0 * (q1 * q2 - q0 * q3)
+    r02 = 2.0 * (q1 * q3 + q0 * q2)
+    r10 = 2.0 * (q1 * q2 + q0 * q3)
+    r11 = 1.0 - 2.0 * (q1 * q1 + q3 * q3)
+    r12 = 2.0 * (q2 * q3 - q0 * q1)
+    r20 = 2.0 * (q1 * q3 - q0 * q2)
+    r21 = 2.0 * (q2 * q3 + q0 * q1)
+    r22 = 1.0 - 2.0 * (q1 * q1 + q2 * q2)
+    d0, d1, d2 = f0 - b0, f1 - b1, f2 - b2
+    h = dt * dt / 2.0
+    a0 = r00 * d0 + r01 * d1 + r02 * d2
+    a1 = r10 * d0 + r11 * d1 + r12 * d2
+    a2 = r20 * d0 + r21 * d1 + r22 * d2 - g
+    x_next = np.array([x0 + v0 * dt + a0 * h, x1 + v1 * dt + a1 * h, x2 + v2 * dt + a2 * h,
+                       v0 + a0 * dt, v1 + a1 * dt, v2 + a2 * dt, b0, b1, b2])
+    hr = (-(h * r00), -(h * r01), -(h * r02), -(h * r10), -(h * r11), -(h * r12),
+          -(h * r20), -(h * r21), -(h * r22))
+    tr = (-(dt * r00), -(dt * r01), -(dt * r02), -(dt * r10), -(dt * r11), -(dt * r12),
+          -(dt * r20), -(dt * r21), -(dt * r22))
+    F = np.array([
+        1.0, 0.0, 0.0, dt, 0.0, 0.0, hr[0], hr[1], hr[2],
+        0.0, 1.0, 0.0, 0.0, dt, 0.0, hr[3], hr[4], hr[5],
+        0.0, 0.0, 1.0, 0.0, 0.0, dt, hr[6], hr[7], hr[8],
+        0.0, 0.0, 0.0, 1.0, 0.0, 0.0, tr[0], tr[1], tr[2],
+        0.0, 0.0, 0.0, 0.0, 1.0, 0.0, tr[3], tr[4], tr[5],
+        0.0, 0.0, 0.0, 0.0, 0.0, 1.0, tr[6], tr[7], tr[8],
+        0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0,
+        0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0,
+        0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0,
+    ]).reshape(9, 9)
+    # d(a)/d(attitude noise): the columns of R [d]x, row by row of R
+    c6 = (d1 * r02 - d2 * r01, d1 * r12 - d2 * r11, d1 * r22 - d2 * r21)
+    c7 = (d2 * r00 - d0 * r02, d2 * r10 - d0 * r12, d2 * r20 - d0 * r22)
+    c8 = (d0 * r01 - d1 * r00, d0 * r11 - d1 * r10, d0 * r21 - d1 * r20)
+    G = np.array([
+        hr[0], hr[1], hr[2], 0.0, 0.0, 0.0, h * c6[0], h * c7[0], h * c8[0],
+        hr[3], hr[4], hr[5], 0.0, 0.0, 0.0, h * c6[1], h * c7[1], h * c8[1],
+        hr[6], hr[7], hr[8], 0.0, 0.0, 0.0, h * c6[2], h * c7[2], h * c8[2],
+        tr[0], tr[1], tr[2], 0.0, 0.0, 0.0, dt * c6[0], dt * c7[0], dt * c8[0],
+        tr[3], tr[4], tr[5], 0.0, 0.0, 0.0, dt * c6[1], dt * c7[1], dt * c8[1],
+        tr[6], tr[7], tr[8], 0.0, 0.0, 0.0, dt * c6[2], dt * c7[2], dt * c8[2],
+        0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+        0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0,
+        0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0,
+    ]).reshape(9, 9)
+    return x_next, F, G
+
+
 def predict(
     x: np.ndarray, P: np.ndarray, f_b: np.ndarray, q: np.ndarray, dt: float, params: EkfParams
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """One IMU interval: specific force f_b (body, m/s^2) and attitude q (w, x, y, z, unit) held
     over dt > 0 s. Returns (x, P, F, Q) with Q = G diag(w) G^T the process noise added."""
-    x_next, F, G = gen.process(x, f_b, q, dt, params.gravity_mps2)
+    x_next, F, G = process(x, f_b, q, dt, params.gravity_mps2)
     Q = (G * process_noise_diag(dt, params)) @ G.T
     P_next = F @ P @ F.T + Q
     return x_next, 0.5 * (P_next + P_next.T), F, Q
@@ -122,7 +191,8 @@ def update(
     y = z - h
     PHT = P @ H.T
     S = H @ PHT + R
-    if not float(np.abs(y).max()) < _HUGE:  # astronomically far (d2 would overflow)
+    far = not abs(float(y[0])) < _HUGE if len(y) == 1 else not float(np.abs(y).max()) < _HUGE
+    if far:  # astronomically far (d2 would overflow)
         return UpdateResult(x, P, y, S, None, None, math.inf, False, "outlier")
     if len(y) == 1:
         s = float(S[0, 0])
@@ -149,7 +219,7 @@ def update(
     I_KH = _I9 - K @ H
     P_new = I_KH @ P @ I_KH.T + K @ R @ K.T
     P_new = 0.5 * (P_new + P_new.T)
-    if not _finite(x_new, P_new):
+    if not (np.isfinite(x_new).all() and np.isfinite(P_new).all()):
         return UpdateResult(x, P, y, S, SI, K, d2, False, "numerical")
     return UpdateResult(x_new, P_new, y, S, SI, K, d2, True, "")
 
@@ -288,7 +358,7 @@ class RelativeEkf(ExtendedKalmanFilter):
             q = np.array([1.0, 0.0, 0.0, 0.0])
             f_b = np.array([0.0, 0.0, self.params.gravity_mps2]) + self.x[B_IDX]
         x, P, F, Q = predict(self.x, self.P, f_b, q, dt, self.params)
-        if not _finite(x, P):
+        if not (np.isfinite(x).all() and np.isfinite(P).all()):
             self.rejected["numerical"] += 1
             self.rejected_by[("imu", "numerical")] += 1
             self.t_s = t_s
@@ -404,8 +474,7 @@ class RelativeEkf(ExtendedKalmanFilter):
         self.predict_to(t)
         if self._medium_blocked(source):
             return self._reject(source, "medium")
-        h, H = gen.meas_position(self.x)
-        return self._apply(source, t, pos, h, H, np.diag(sigma**2))
+        return self._apply(source, t, pos, self.x[P_IDX].copy(), _H_POSITION, np.diag(sigma**2))
 
     def update_position(self, fix: PositionFix) -> bool:
         return self._position_update("position", float(fix.t_s), fix.position_m, fix.sigma_m)
@@ -429,8 +498,9 @@ class RelativeEkf(ExtendedKalmanFilter):
         self.predict_to(t)
         if self._medium_blocked(source):
             return self._reject(source, "medium")
-        fun = gen.meas_depth if source == "depth" else gen.meas_baro
-        h, H = fun(self.x, p.water_z_m)
+        # h and H of gen.meas_depth / gen.meas_baro: the same subtraction, the same constant H
+        z2, wz = float(self.x[2]), float(p.water_z_m)
+        h, H = (np.array([wz - z2]), _H_DEPTH) if source == "depth" else (np.array([z2 - wz]), _H_BARO)
         return self._apply(source, t, np.array([value]), h, H, np.array([[sigma * sigma]]))
 
     def update_depth(self, r: DepthReading) -> bool:
