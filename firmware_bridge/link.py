@@ -16,6 +16,7 @@ and every MAVLink parser (pymavlink, MAVSDK, this link) reads several frames per
 
 from __future__ import annotations
 
+import operator
 import os
 import select
 import socket
@@ -62,6 +63,8 @@ class FramePacker:
         self.arrays = {i: n for i, n in zip(self.order, msg_cls.lengths, strict=True)
                        if n > 1 and msg_cls.fieldtypes[i] != "char"}
         self.crc_extra = bytes([msg_cls.crc_extra])
+        # without array fields: the wire order in one C call (values() as a tuple)
+        self.get = operator.itemgetter(*self.order) if not self.arrays and len(self.order) > 1 else None
 
     def values(self, args) -> list:
         """The struct's values in wire order."""
@@ -366,7 +369,8 @@ class Link:
         if _mcrf4xx is None or mav.signing.sign_outgoing:
             mav.send(packer.msg_cls(*values))
             return
-        payload = packer.struct.pack(*packer.values(values))
+        get = packer.get
+        payload = packer.struct.pack(*(get(values) if get is not None else packer.values(values)))
         body = payload.rstrip(b"\x00") or payload[:1]
         mid = packer.msgid
         header = _HEADER_V2.pack(253, len(body), 0, 0, mav.seq, mav.srcSystem, mav.srcComponent, mid & 0xFFFF,

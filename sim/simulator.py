@@ -41,6 +41,12 @@ from sim.sensors import RangeSensors, reduce_to_obs
 
 Controller = Callable[[VehicleState, float], RotorCommand]
 
+_S = fast.STATE
+(_S_ROTOR_SPEED, _S_ROTOR_CMD, _S_THRUST, _S_TORQUE_EQ, _S_BUOYANCY, _S_BUOYANCY_T, _S_FRAC,
+ _S_ROTOR_WATER, _S_ROT, _S_WIND, _S_CONTACT) = (
+    _S[k] for k in ("rotor_speed", "rotor_cmd", "thrust", "torque_eq", "buoyancy", "buoyancy_torque",
+                    "frac", "rotor_water", "rot", "wind", "contact"))
+
 
 _MJ_LOG = logging.getLogger("sim.mujoco")
 # MuJoCo warnings seen by this process (first line of the message -> count). MuJoCo's default
@@ -351,19 +357,19 @@ class Simulator:
         return st
 
     def _fast_unpack(self, st: np.ndarray, ticks: int) -> None:
-        S = fast.STATE
-        self.rotor_speed_radps = st[S["rotor_speed"]].copy()
-        self.rotor_cmd_radps = st[S["rotor_cmd"]].copy()
-        self.thrust_n = st[S["thrust"]].copy()
-        self.rotor_torque_eq_n = st[S["torque_eq"]].copy()
-        self.buoyancy_n = st[S["buoyancy"]].copy()
-        self.buoyancy_torque_nm = st[S["buoyancy_torque"]].copy()
-        self.submerged_fraction = float(st[S["frac"]])
-        self.rotor_water = st[S["rotor_water"]].copy()
-        self._rot[:] = st[S["rot"]]
+        c = st.copy()  # one copy; each attribute a view of its own slice of it
+        self.rotor_speed_radps = c[_S_ROTOR_SPEED]
+        self.rotor_cmd_radps = c[_S_ROTOR_CMD]
+        self.thrust_n = c[_S_THRUST]
+        self.rotor_torque_eq_n = c[_S_TORQUE_EQ]
+        self.buoyancy_n = c[_S_BUOYANCY]
+        self.buoyancy_torque_nm = c[_S_BUOYANCY_T]
+        self.submerged_fraction = float(c[_S_FRAC])
+        self.rotor_water = c[_S_ROTOR_WATER]
+        self._rot[:] = c[_S_ROT]
         if self.wind_on:
-            self.wind.state = st[S["wind"]].copy()
-        if st[S["contact"]]:
+            self.wind.state = c[_S_WIND]
+        if c[_S_CONTACT]:
             self.contact_seen = True
         self.tick += ticks
 
