@@ -92,6 +92,7 @@ class SitlStats:
     statustext_dropped: int = 0
     mode_vehicle_s: dict = field(default_factory=dict)  # armed vehicle seconds per mode name
     mode_wall_s: dict = field(default_factory=dict)  # the wall seconds they took
+    mode_cpu_s: dict = field(default_factory=dict)  # and this process's CPU seconds (load-independent)
 
 
 class SitlAutopilot:
@@ -165,6 +166,7 @@ class SitlAutopilot:
         self.wall_start = self.clock.monotonic()
         self.sim_start = sim.time_s
         self._acct_wall = self.wall_start
+        self._acct_cpu = time.process_time()
         self._controller_warned = False
         self._cpu_start = time.process_time()
 
@@ -230,7 +232,7 @@ class SitlAutopilot:
         self._acct_wall = self.wall_start
         self.sim_start = self.t
         self._deadline = self.wall_start
-        self._cpu_start = time.process_time()
+        self._cpu_start = self._acct_cpu = time.process_time()
         while self._running and (until_sim_s is None or self.t < until_sim_s - 1e-9):
             self._service_until_due(self._chunk_ticks())
             if not self._running:
@@ -328,11 +330,14 @@ class SitlAutopilot:
                                     self.sim.p.moment_constant_m) if self.armed else 0.0
         self.battery.step(power, n_ticks * self.dt)
         now = self.clock.monotonic()
+        cpu = time.process_time()
         if mode is not None:
             st = self.stats
             st.mode_vehicle_s[mode] = st.mode_vehicle_s.get(mode, 0.0) + n_ticks * self.dt
             st.mode_wall_s[mode] = st.mode_wall_s.get(mode, 0.0) + (now - self._acct_wall)
+            st.mode_cpu_s[mode] = st.mode_cpu_s.get(mode, 0.0) + (cpu - self._acct_cpu)
         self._acct_wall = now
+        self._acct_cpu = cpu
         self.sensors.collect(self.sim.drain_measurements())
         guided.check_landed(self)
         # lockstep holds the sim here: the snapshot goes out with this tick's telemetry

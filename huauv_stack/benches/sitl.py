@@ -5,6 +5,10 @@ lockstep_speedup: vehicle seconds per wall second of a whole mission (BBA, env1 
   policy, one stamped setpoint per 0.2 s) against `huauv sitl --speedup max` in lockstep, with
   the default telemetry (ATTITUDE, LOCAL_POSITION_NED, HIGHRES_IMU, SCALED_PRESSURE at 50 Hz,
   GPS at 10 Hz, ranges at 5 Hz). Both processes share this machine's cores.
+cpu_ms_per_step: CPU milliseconds per 0.2 s step of that mission, {"sitl": the SITL process in
+  GUIDED (its --summary-json mode_cpu_s), "navigator": the navigator's stepping loop}: what the
+  two processes cost whatever else runs on the cores (the speedup is wall time, so it also
+  depends on the load; on a shared machine quote both).
 lockstep_speedup_minimal_companion: the same SITL with a companion that only parses the
   telemetry and answers each step with a stamped hover setpoint (the SITL's own ceiling).
 setpoint_latency_ms: real-time SITL (--speedup 1, the vehicle case); median wall time from
@@ -15,11 +19,14 @@ setpoint_latency_ms: real-time SITL (--speedup 1, the vehicle case); median wall
 
 from __future__ import annotations
 
+import json
+import math
 import os
 import signal
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -36,9 +43,13 @@ class _Sitl:
         from firmware_bridge.companion import VehicleLink
 
         self.port = free_udp_port()
+        fd, self.summary_path = tempfile.mkstemp(prefix="huauv-bench-sitl-", suffix=".json")
+        os.close(fd)
+        self.summary: dict = {}
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "huauv_stack.cli", "sitl", "--mavlink", f"udpin:127.0.0.1:{self.port}",
-             "--speedup", speedup, "--quiet", *extra], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+             "--speedup", speedup, "--quiet", "--summary-json", self.summary_path, *extra], cwd=ROOT,
+            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
         self.v = VehicleLink(f"udpout:127.0.0.1:{self.port}", source_system=255, source_component=190)
         self.v.wait_heartbeat(60.0)
 
@@ -50,6 +61,13 @@ class _Sitl:
                 self.proc.wait(15)
             except subprocess.TimeoutExpired:
                 self.proc.kill()
+        try:
+            with open(self.summary_path) as f:
+                self.summary = json.load(f)
+        except (OSError, ValueError):
+            self.summary = {}
+        finally:
+            os.unlink(self.summary_path)
 
 
 def mission_speedup() -> dict:
@@ -59,13 +77,28 @@ def mission_speedup() -> dict:
 
     target = load_scenario("env1").task("air-water").target
     s = _Sitl("max")
+    cpu: dict[str, float] = {}
     try:
         nav = Navigator(s.v, load_nav_policy("bba"), target, 0.0, "tank", "angle", 500, 1.0, 5.0)
+        fly = nav._fly
+
+        def timed_fly():  # the navigator's CPU over its stepping loop (what fly_wall_s times)
+            c0 = time.process_time()
+            try:
+                fly()
+            finally:
+                cpu["navigator"] = time.process_time() - c0
+
+        nav._fly = timed_fly
         r = nav.run()
     finally:
         s.close()
+    steps = max(r.steps, 1)
+    sitl_cpu = s.summary.get("mode_cpu_s", {}).get("GUIDED")
     return {"outcome": r.outcome, "vehicle_s": r.vehicle_s, "wall_s": r.fly_wall_s,
-            "speedup": round(r.vehicle_s / r.fly_wall_s, 1) if r.fly_wall_s > 0 else None}
+            "speedup": round(r.vehicle_s / r.fly_wall_s, 1) if r.fly_wall_s > 0 else None,
+            "cpu_ms_per_step": {"sitl": round(sitl_cpu / steps * 1e3, 2) if sitl_cpu is not None else None,
+                                "navigator": round(cpu.get("navigator", math.nan) / steps * 1e3, 2)}}
 
 
 def minimal_companion_speedup(vehicle_s: float) -> float:
@@ -130,6 +163,7 @@ def run(quick: bool = False) -> dict:
     lat = setpoint_latency(30 if quick else 200)
     return {
         "lockstep_speedup": mission["speedup"],
+        "cpu_ms_per_step": mission["cpu_ms_per_step"],
         "lockstep_speedup_minimal_companion": minimal,
         "setpoint_latency_ms": lat["median"],
         "setpoint_latency_p95_ms": lat["p95"],
