@@ -26,7 +26,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from huauv_stack.learn.evaluation import run_row, run_suite, write_suite_scenarios  # noqa: E402
+from huauv_stack.learn.evaluation import run_row, run_suite, sha256_file, write_suite_scenarios  # noqa: E402
 
 CELLS = (("env1", "air-water"), ("env1", "water-air"), ("env2", "air-water"), ("env2", "water-air"))
 COLS = ("env1 A-W", "env1 W-A", "env2 A-W", "env2 W-A", "test %", "env1 A-W time (s)")
@@ -42,7 +42,14 @@ def best_per_run(selection: dict) -> dict[str, dict]:
     return best
 
 
-def evaluate(policy: str, trials: int, test_files: list[Path], workers: int) -> dict:
+def evaluate(policy: str, trials: int, test_files: list[Path], workers: int, cache: dict | None = None,
+             cache_path: Path | None = None) -> dict:
+    """The env rows and the test suite of one policy; with a cache, a policy file (by sha256) or
+    a BBA already evaluated with the same trials and test slice is not flown again."""
+    who = sha256_file(Path(policy)) if Path(policy).exists() else policy
+    key = f"{who}|{trials}|{len(test_files)}"
+    if cache is not None and key in cache:
+        return cache[key]
     out: dict = {}
     for scenario, task in CELLS:
         row, _ = run_row(policy, scenario, task, trials=trials, seed=0, localization="ekf", workers=workers,
@@ -54,6 +61,9 @@ def evaluate(policy: str, trials: int, test_files: list[Path], workers: int) -> 
     suite = run_suite(policy, "test", test_files, localization="ekf", workers=workers, progress=False)
     out["test %"] = suite["success_pct"]
     out["test_trials"] = suite["trials"]
+    if cache is not None and cache_path is not None:
+        cache[key] = out
+        cache_path.write_text(json.dumps(cache, indent=1) + "\n")
     return out
 
 
@@ -76,15 +86,17 @@ def main() -> int:
     ap.add_argument("--trials", type=int, default=30, help="trials per env row (default 30)")
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--test-scenarios", type=int, help="only the test suite's first N (a quick look)")
+    ap.add_argument("--cache", type=Path, help="JSON file of earlier results (by policy sha256, trials, test slice)")
     ap.add_argument("--doc", type=Path, help="write the markdown page here")
     args = ap.parse_args()
+    cache = json.loads(args.cache.read_text()) if args.cache and args.cache.exists() else ({} if args.cache else None)
     test_files = write_suite_scenarios("test", Path(tempfile.mkdtemp(prefix="huauv-seeds-")),
                                        args.test_scenarios)
     header = f"| policy | seed run | snapshot | {' | '.join(COLS)} |"
     lines = [header, "|" + " --- |" * (3 + len(COLS))]
     t0 = time.perf_counter()
     for name in ("bba", "bba-glide"):
-        r = evaluate(name, args.trials, test_files, args.workers)
+        r = evaluate(name, args.trials, test_files, args.workers, cache, args.cache)
         lines.append(f"| {name} | - | - | " + " | ".join(fmt(r[c]) for c in COLS) + " |")
         print(lines[-1], flush=True)
     for sel_path in args.selections:
@@ -93,7 +105,7 @@ def main() -> int:
         per = []
         for run, b in sorted(best_per_run(sel).items()):
             r = evaluate(str(ROOT / b["policy"]) if not Path(b["policy"]).is_absolute() else b["policy"],
-                         args.trials, test_files, args.workers)
+                         args.trials, test_files, args.workers, cache, args.cache)
             per.append(r)
             mark = " (shipped)" if b["policy"] == chosen else ""
             lines.append(f"| {sel_path.stem} | {Path(run).name}{mark} | {Path(b['policy']).stem} | "
