@@ -46,11 +46,14 @@ PAPER_ROWS = """\
 """
 
 
-def run_table(localization: str, trials: int, workers: int, rerun: bool) -> tuple[str, str, float]:
+def run_table(localization: str, trials: int, workers: int, rerun: bool,
+              any_commit: bool = False) -> tuple[str, str, float]:
     cmd = [*HUAUV, "eval", "--table", "--trials", str(trials), "--workers", str(workers),
            "--localization", localization, "--results-dir", "out/eval"]
     if rerun:
         cmd.append("--rerun")
+    if any_commit:
+        cmd.append("--any-commit")
     t0 = time.perf_counter()
     r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, check=True)
     shown = "huauv " + " ".join(cmd[3:])
@@ -126,6 +129,8 @@ def main() -> int:
     ap.add_argument("--trials", type=int, default=100)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--rerun", action="store_true")
+    ap.add_argument("--any-commit", action="store_true",
+                    help="reuse cached rows made by another code commit (the table names them)")
     ap.add_argument("--localization", choices=("both", "ekf", "truth"), default="both",
                     help="which localization modes get a section (default both)")
     args = ap.parse_args()
@@ -136,7 +141,7 @@ def main() -> int:
     sections = []
     all_rows = []
     for loc in ("ekf", "truth") if args.localization == "both" else (args.localization,):
-        shown, out, wall = run_table(loc, args.trials, args.workers, args.rerun)
+        shown, out, wall = run_table(loc, args.trials, args.workers, args.rerun, args.any_commit)
         src = ROOT / "out" / "eval" / loc
         rows = []
         for f in sorted(src.glob("*.json")):
