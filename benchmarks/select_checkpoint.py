@@ -74,6 +74,9 @@ def main() -> int:
     ap.add_argument("--last", type=int, default=0, help="only the last N snapshots of each run (default all)")
     ap.add_argument("--suite", choices=("validation",), help="select on this generated suite instead of --scenario")
     ap.add_argument("--trials-per-scenario", type=int, default=1, help="with --suite (default 1)")
+    ap.add_argument("--with-scenario", metavar="NAME",
+                    help="with --suite: add this training scenario's --trials trials per task to the score "
+                         "(env1: the bundled policies train there, and Table I asks for it)")
     ap.add_argument("--cache", type=Path, help="a JSON file of earlier results, keyed by the snapshot's sha256 and "
                     "the selection's settings: a snapshot already evaluated the same way is not flown again")
     ap.add_argument("--json", type=Path, help="write every snapshot's result and the chosen one here")
@@ -89,35 +92,49 @@ def main() -> int:
         from huauv_stack.learn.evaluation import write_suite_scenarios
 
         files = write_suite_scenarios(args.suite, Path(tempfile.mkdtemp(prefix="huauv-select-")))
+    def measured(snap: Path, run: Path, suite_name: str | None, scenario: str, trials: int) -> dict:
+        key = "|".join([sha256_file(snap), suite_name or scenario, str(trials), str(args.seed)])
+        if key in cache:
+            r = {**cache[key], "policy": str(snap.resolve()), "run": str(run)}
+            print(json.dumps(r), "(cached)", flush=True)
+            return r
+        if suite_name:
+            r = evaluate_suite(snap.resolve(), suite_name, files, trials, args.seed, args.workers)
+        else:
+            r = evaluate(snap.resolve(), scenario, trials, args.seed, args.workers)
+        r["run"] = str(run)
+        if args.cache:
+            cache[key] = r
+            args.cache.write_text(json.dumps(cache, indent=1) + "\n")
+        print(json.dumps(r), flush=True)
+        return r
+
     for run in args.runs:
         snaps = sorted((run / "policies").glob("episode_*.npz"))
         if not snaps:
             ap.error(f"{run}: no policies/episode_*.npz snapshots (is it a huauv train run folder?)")
         for snap in snaps[-args.last:] if args.last else snaps:
-            key = "|".join([sha256_file(snap), args.suite or args.scenario, str(args.trials_per_scenario if args.suite
-                                                                               else args.trials), str(args.seed)])
-            if key in cache:
-                r = {**cache[key], "policy": str(snap.resolve()), "run": str(run)}
-                results.append(r)
-                print(json.dumps(r), "(cached)", flush=True)
-                continue
             if args.suite:
-                r = evaluate_suite(snap.resolve(), args.suite, files, args.trials_per_scenario, args.seed,
-                                   args.workers)
+                r = measured(snap, run, args.suite, "", args.trials_per_scenario)
+                if args.with_scenario:
+                    e = measured(snap, run, None, args.with_scenario, args.trials)
+                    r = {**r, "successes": r["successes"] + e["successes"], "suite_successes": r["successes"],
+                         "scenario_successes": e["successes"], "scenario_air-water": e["air-water"],
+                         "scenario_water-air": e["water-air"], "scenario_aw_time_s": e["aw_time_s"]}
             else:
-                r = evaluate(snap.resolve(), args.scenario, args.trials, args.seed, args.workers)
-            r["run"] = str(run)
+                r = measured(snap, run, None, args.scenario, args.trials)
             results.append(r)
-            if args.cache:
-                cache[key] = r
-                args.cache.write_text(json.dumps(cache, indent=1) + "\n")
-            print(json.dumps(r), flush=True)
     best = max(results, key=lambda r: (r["successes"], -(r["mean_time_s"] or 1e9), r["policy"]))
     header = f"{'snapshot':60s} {'A-W':>4s} {'W-A':>4s} {'A-W time (s)':>13s}"
+    if args.suite and args.with_scenario:
+        header += f" {args.with_scenario + ' A-W':>9s} {args.with_scenario + ' W-A':>9s} {'total':>6s}"
     lines = [header, "-" * len(header)]
     for r in results:
         mark = "  <- chosen" if r is best else ""
-        lines.append(f"{r['policy']:60s} {r['air-water']:4d} {r['water-air']:4d} {str(r['aw_time_s']):>13s}{mark}")
+        extra = (f" {r['scenario_air-water']:9d} {r['scenario_water-air']:9d} {r['successes']:6d}"
+                 if args.suite and args.with_scenario else "")
+        lines.append(f"{r['policy']:60s} {r['air-water']:4d} {r['water-air']:4d} {str(r['aw_time_s']):>13s}"
+                     f"{extra}{mark}")
     table = "\n".join(lines)
     print(table)
     if args.json:
@@ -152,11 +169,16 @@ def install(best: dict, run: Path, args, table: str) -> None:
     where = [] if args.install_dir.resolve() == BUNDLED else ["--install-dir", str(args.install_dir)]
     where_from = (["--suite", args.suite, "--trials-per-scenario", str(args.trials_per_scenario)] if args.suite
                   else ["--scenario", args.scenario, "--trials", str(args.trials)])
+    if args.suite and args.with_scenario:
+        where_from += ["--with-scenario", args.with_scenario, "--trials", str(args.trials)]
     cmd = " ".join(["python benchmarks/select_checkpoint.py", *map(str, args.runs), *where_from,
                     "--seed", str(args.seed),
                     *(["--last", str(args.last)] if args.last else []), "--install", args.install, *where])
     what = (f"the {args.suite} suite ({len(files_of(args))} scenarios x both tasks, {args.trials_per_scenario} trial "
-            "each; env2 and the test suite are never looked at)" if args.suite
+            "each; env2 and the test suite are never looked at)"
+            + (f" plus {args.with_scenario}, {args.trials} trials per task (score: the sum)"
+               if args.with_scenario else "")
+            if args.suite
             else f"{args.scenario} only, {args.trials} trials per task")
     (dest / "SELECTION.md").write_text(
         f"# How this policy was chosen\n\n```sh\n{cmd}\n```\n\n{what}, evaluation seed {args.seed} "
