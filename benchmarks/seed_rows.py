@@ -6,8 +6,8 @@
     # 2. evaluate every seed's best snapshot and the BBAs, print the table (and write the page):
     .venv/bin/python benchmarks/seed_rows.py out/select/*.json [--trials 30] [--doc docs/results_seeds.md]
 
-For every run (seed) in a selection file, the snapshot that scored best on the validation suite
-(successes, then mean mission time) flies env1 and env2, both tasks, --trials trials each, and the
+For every run (seed) in a selection file, the snapshot that scored best in the selection (the
+validation suite, plus env1 with --with-scenario; successes, then mean mission time) flies env1 and env2, both tasks, --trials trials each, and the
 whole `test` suite, both tasks, one trial per scenario and task: EKF in the loop, evaluation
 seed 0. The shipped seed is the one the selection chose over all seeds (marked). env2 and the
 test suite are only reported here, never used for a choice.
