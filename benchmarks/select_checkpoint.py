@@ -38,6 +38,10 @@ BUNDLED = ROOT / "huauv_stack" / "bundled"
 TASKS = ("air-water", "water-air")
 
 
+def _label(policy: Path) -> str:
+    return str(policy.relative_to(ROOT) if policy.is_relative_to(ROOT) else policy)
+
+
 def evaluate_suite(policy: Path, suite_name: str, files: list[Path], trials: int, seed: int, workers: int) -> dict:
     from huauv_stack.learn.evaluation import run_suite
 
@@ -46,7 +50,7 @@ def evaluate_suite(policy: Path, suite_name: str, files: list[Path], trials: int
     aw = [r for r in res["rows"] if r["task"] == "air-water" and r["successes"]]
     aw_time = (sum((r["t_air_mean"] + r["t_water_mean"]) * r["successes"] for r in aw)
                / sum(r["successes"] for r in aw)) if aw else None
-    return {"policy": str(policy.relative_to(ROOT) if policy.is_relative_to(ROOT) else policy),
+    return {"policy": _label(policy),
             "successes": res["successes"], "trials": res["trials"],
             **{t: res["by_task"][t]["successes"] for t in TASKS},
             "aw_time_s": round(aw_time, 2) if aw_time else None, "mean_time_s": res["t_mission_mean"]}
@@ -57,7 +61,7 @@ def evaluate(policy: Path, scenario: str, trials: int, seed: int, workers: int) 
                        progress=False)[0] for t in TASKS}
     succ = sum(r["successes"] for r in rows.values())
     times = [r["t_air_mean"] + r["t_water_mean"] for r in rows.values() if r["successes"]]
-    return {"policy": str(policy.relative_to(ROOT) if policy.is_relative_to(ROOT) else policy),
+    return {"policy": _label(policy),
             "successes": succ, **{f"{t}": rows[t]["successes"] for t in TASKS},
             "aw_time_s": round(rows["air-water"]["t_air_mean"] + rows["air-water"]["t_water_mean"], 2)
             if rows["air-water"]["successes"] else None,

@@ -267,15 +267,10 @@ def test_motor_lag_at_partial_immersion_matches(env1):
             assert_same(*sims, rtol=1e-12)
 
 
-@pytest.mark.parametrize("control_hz", [100.0, 500.0])
-def test_batch_nav_sampling_is_tick_by_tick_sampling(control_hz):
-    """sim.fast.nav.sample_batch == NavSensors.sample per tick: same messages, same stream."""
-    from controllers.noise import profile
-    from sim.fast.nav import sample_batch
-    from sim.nav_sensors import NavSensors
-
-    rng = np.random.default_rng(0)
-    n = 250
+def _random_records(n, control_hz, rng):
+    """n kernel records (fast.REC_SIZE) at control_hz: random positions with the height swept
+    from air through the surface band into water, random attitudes (quaternion and its matrix)
+    and random velocities and rates."""
     rec = np.zeros((n, fast.REC_SIZE))
     rec[:, 0] = np.arange(1, n + 1) / control_hz
     rec[:, 1:4] = rng.uniform(-2, 2, (n, 3))
@@ -288,6 +283,18 @@ def test_batch_nav_sampling_is_tick_by_tick_sampling(control_hz):
         mujoco.mju_quat2Mat(m, q[i])
         rec[i, 8:17] = m
     rec[:, 17:23] = rng.normal(size=(n, 6))
+    return rec
+
+
+@pytest.mark.parametrize("control_hz", [100.0, 500.0])
+def test_batch_nav_sampling_is_tick_by_tick_sampling(control_hz):
+    """sim.fast.nav.sample_batch == NavSensors.sample per tick: same messages, same stream."""
+    from controllers.noise import profile
+    from sim.fast.nav import sample_batch
+    from sim.nav_sensors import NavSensors
+
+    n = 250
+    rec = _random_records(n, control_hz, np.random.default_rng(0))
     a = NavSensors(profile("tank"), control_hz, 0.0, np.random.default_rng(7))
     b = NavSensors(profile("tank"), control_hz, 0.0, np.random.default_rng(7))
     ref = []
@@ -335,20 +342,8 @@ def test_batch_nav_sampling_per_tick_form_is_the_array_form(chunk):
     from sim.fast import nav as fast_nav
     from sim.nav_sensors import NavSensors
 
-    rng = np.random.default_rng(1)
     n = 400
-    rec = np.zeros((n, fast.REC_SIZE))
-    rec[:, 0] = np.arange(1, n + 1) / 100.0
-    rec[:, 1:4] = rng.uniform(-2, 2, (n, 3))
-    rec[:, 3] = np.linspace(1.5, -1.5, n)
-    q = rng.normal(size=(n, 4))
-    q /= np.linalg.norm(q, axis=1, keepdims=True)
-    rec[:, 4:8] = q
-    for i in range(n):
-        m = np.zeros(9)
-        mujoco.mju_quat2Mat(m, q[i])
-        rec[i, 8:17] = m
-    rec[:, 17:23] = rng.normal(size=(n, 6))
+    rec = _random_records(n, 100.0, np.random.default_rng(1))
     a = NavSensors(profile("tank"), 100.0, 0.0, np.random.default_rng(7))
     b = NavSensors(profile("tank"), 100.0, 0.0, np.random.default_rng(7))
     ref, got = [], []
