@@ -18,19 +18,55 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
 HUAUV = [sys.executable, "-m", "huauv_stack.cli"]
 DOCS = ROOT / "docs"
 OUT = DOCS / "results_paper"
 BUNDLED = ROOT / "huauv_stack" / "bundled"
 
-# the paper's Table I for the rows these policies are evaluated on (td3-lstm = "Det.")
-PAPER = """\
-| Env | Test | paper's td3-lstm ("Det.") success | paper's sac-lstm ("Sto.") success |
-| --- | --- | --- | --- |
-| 1 | air-water | 94 | 100 |
-| 1 | water-air | 83 | 100 |
-| 2 | air-water | 73 | 94 |
-| 2 | water-air | 8 | 10 |"""
+ROWS = [(env, task) for env in ("env1", "env2") for task in ("air-water", "water-air")]
+
+
+def paper_rows(names: list[str]) -> str:
+    """The paper's Table I success counts for each policy's algorithm (huauv_stack.learn.evaluation's
+    PAPER_TABLE_I, the one copy of the paper's figures); "-" where the paper reports no row."""
+    from huauv_stack.learn.evaluation import paper_row
+
+    head = "| Env | Test | " + " | ".join(f"paper's {n.removesuffix('-paper')}" for n in names) + " |"
+    lines = [head, "| --- " * (2 + len(names)) + "|"]
+    for env, task in ROWS:
+        cells = [paper_row(env, task, n) for n in names]
+        lines.append(f"| {env[-1]} | {task} | " + " | ".join(str(c[2]) if c else "-" for c in cells) + " |")
+    return "\n".join(lines)
+
+
+def verdicts(names: list[str]) -> str:
+    """Each row of ours against the paper's, read from the row JSON that --table wrote."""
+    import json
+
+    from huauv_stack.learn.evaluation import paper_row
+
+    lines = ["| policy | row | ours | paper | |", "| --- | --- | --- | --- | --- |"]
+    for name in names:
+        for env, task in ROWS:
+            path = OUT / "ekf" / f"{env}_{task}_{name}.json"
+            theirs = paper_row(env, task, name)
+            if not path.exists() or theirs is None:
+                continue
+            row = json.loads(path.read_text())
+            word = "below the paper" if row["successes"] < theirs[2] else "at or above the paper"
+            lines.append(f"| {name} | {env} {task} | {row['successes']}/{row['trials']} | {theirs[2]} | {word} |")
+    return "\n".join(lines)
+
+
+def wall_time(name: str) -> str:
+    """The run's training wall time and env steps, from the shipped progress.csv."""
+    import csv
+
+    with open(BUNDLED / name / "progress.csv", newline="") as f:
+        last = list(csv.DictReader(f))[-1]
+    return (f"{int(last['episode'])} episodes, {int(last['global_step'])} env steps (one gradient step each), "
+            f"{float(last['wall_s']):.0f} s of wall time ({float(last['wall_s']) / 60:.1f} min) on one core")
 
 
 def run(cmd: list[str]) -> str:
@@ -58,7 +94,7 @@ def main() -> int:
         run([*HUAUV, "plot-training", f"bundled:{name}", "--out", str(png.relative_to(ROOT)),
              "--title", f"{name}: learning curves (progress.csv)"])
         command = (BUNDLED / name / "COMMAND").read_text().strip()
-        sections.append(f"### {name}\n\nTrained with:\n\n```sh\n{command}\n```\n\n"
+        sections.append(f"### {name}\n\nTrained with:\n\n```sh\n{command}\n```\n\n{wall_time(name)}.\n\n"
                         f"![learning curves](results_paper/{png.name})\n")
     shown = " ".join(c if " " not in c else repr(c) for c in ["huauv", *table_cmd[3:]])
     page = f"""# The paper's own method: pure RL from scratch
@@ -77,9 +113,14 @@ $ {shown}
 {table.strip()}
 ```
 
-The paper's success counts for the same rows:
+The paper's success counts for the same rows (its Table I; Det. = td3-lstm, Sto. = sac-lstm,
+Det./Sto. Grando et al. = ddpg-mlp / sac-mlp):
 
-{PAPER}
+{paper_rows(names)}
+
+Row by row:
+
+{verdicts(names)}
 
 Trajectory plots and every row's JSON are in docs/results_paper/.
 

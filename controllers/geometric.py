@@ -28,7 +28,7 @@ from controllers.derivation import DIAG_LAYOUT, MEMORY_LAYOUT, SETPOINT_LAYOUT, 
 from controllers.gains import ControllerGains, InputLimits, gain_vector
 from controllers.native import load_kernel
 from controllers.params import DEFAULT_VEHICLE, VehicleParams
-from controllers.rotation import yaw_of_quat
+from controllers.rotation import wrap_pi, yaw_of_quat
 from controllers.types import RotorCommand, VehicleState, VelocitySetpoint
 
 _D = DIAG_LAYOUT.slices()
@@ -221,7 +221,7 @@ class GeometricController:
         navigation action's yaw change), to be reused until the next navigation step. The
         reference carries an unfinished turn over to the next step; before the first update
         (no reference yet) the change is added to current_yaw_rad (NaN: hold)."""
-        yaw = math.remainder(self.yaw_base_rad(current_yaw_rad) + float(yaw_change_rad), math.tau)
+        yaw = wrap_pi(self.yaw_base_rad(current_yaw_rad) + float(yaw_change_rad))
         return VelocitySetpoint(np.asarray(velocity_mps, dtype=float), yaw_rad=yaw)
 
     def update(
@@ -305,7 +305,7 @@ class GeometricController:
         if yaw == yaw:
             if abs(yaw) > lim.max_abs_yaw_rad:
                 return f"setpoint.yaw_rad: {yaw} beyond {lim.max_abs_yaw_rad} rad"
-            mode, yaw_v, rate_v = 2.0, math.remainder(yaw, math.tau), 0.0
+            mode, yaw_v, rate_v = 2.0, wrap_pi(yaw), 0.0
         elif rate == rate:
             if abs(rate) > lim.max_setpoint_yaw_rate_radps:
                 return (f"setpoint.yaw_rate_radps: {rate} beyond "

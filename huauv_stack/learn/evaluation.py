@@ -266,6 +266,14 @@ PAPER_TABLE_I = {
 TABLE_POLICIES = ("td3-lstm", "sac-lstm", "ddpg-mlp", "sac-mlp", "bba", "bba-glide")
 
 
+def paper_row(scenario: str, task: str, policy: str):
+    """The paper's Table I entry for a row of ours, or None. `policy` may be "bundled:NAME"; a
+    `-paper` policy (pure RL as the paper trains, docs/results_paper.md) is compared with the
+    paper's row of the same algorithm."""
+    name = policy.split(":")[-1].removesuffix("-paper")
+    return PAPER_TABLE_I.get((scenario, task, name))
+
+
 def fmt_time(mean, std) -> str:
     if mean is None:
         return "-"
@@ -279,7 +287,7 @@ def format_table(rows: list[dict]) -> str:
     for r in rows:
         label = r["policy"].split(":")[-1]
         short = {"air-water": "A-W", "water-air": "W-A"}[r["task"]]
-        paper = PAPER_TABLE_I.get((r["scenario"], r["task"], label))
+        paper = paper_row(r["scenario"], r["task"], label)
         ptxt = f"{paper[2]}" if paper else ""
         succ = f"{r['successes']}/{r['trials']}"
         lines.append(
@@ -422,7 +430,7 @@ def plot_success_bars(rows: list[dict], path: Path, title: str = "") -> None:
 
     labels = [f"{r['scenario']} {r['task']}\n{r['policy'].split(':')[-1]}" for r in rows]
     ours = [100.0 * r["successes"] / r["trials"] for r in rows]
-    paper = [PAPER_TABLE_I.get((r["scenario"], r["task"], r["policy"].split(":")[-1])) for r in rows]
+    paper = [paper_row(r["scenario"], r["task"], r["policy"]) for r in rows]
     x = np.arange(len(rows))
     fig, ax = plt.subplots(figsize=(max(6, 0.9 * len(rows)), 4.5))
     ax.bar(x - 0.2, ours, width=0.4, color="tab:green", label="ours")
