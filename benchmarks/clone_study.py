@@ -22,7 +22,9 @@ After the demonstrations and after every round it prints, and writes to OUT/stud
   < -0.5) and the learner goes (forward > 0.5), the error that flies into obstacles;
 - successes on the first `--eval` scenarios of the `train` suite (seen in training) and of the
   `validation` suite, both tasks, one trial each, EKF in the loop, beside the demonstrator's.
-The policy of each round is OUT/round_K.npz (a policy file `huauv eval --policy` takes).
+The policy of each round is OUT/round_K.npz (a policy file `huauv eval --policy` takes, except
+with `--context`: the learner then reads 28 inputs, the observation plus the vehicle's altitude
+and live range sensor, which the demonstrator reads and the 26-d observation lacks).
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ import sys
 import time
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -50,8 +53,56 @@ STUDY_EPISODE_BASE = 2_000_000_000  # episode ids (and seed indices) of the DAgg
 HOLDOUT_EPISODE_BASE = 3_000_000_000  # seed indices of the held-out demonstrations
 
 
+class WithContext(gym.Wrapper):
+    """The observation plus what the vehicle knows about itself (huauv_stack.companion.bba's
+    NavContext): altitude above the water surface (m, clipped to [-3, 5]) and whether the sonar
+    is the live range sensor (1) or the LIDAR (0). The BBA's indices into the observation stay."""
+
+    def __init__(self, env):
+        super().__init__(env)
+        low, high = env.observation_space.low, env.observation_space.high
+        self.observation_space = gym.spaces.Box(np.append(low, [-3.0, 0.0]).astype(np.float32),
+                                                np.append(high, [5.0, 1.0]).astype(np.float32))
+
+    def _with(self, obs, info):
+        ctx = nav_context(self.env, info)
+        extra = [float(np.clip(ctx.altitude_m, -3.0, 5.0)), float(ctx.range_sensor == "sonar")]
+        return np.append(obs, extra).astype(np.float32)
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        return self._with(obs, info), info
+
+    def step(self, action):
+        obs, r, term, trunc, info = self.env.step(action)
+        return self._with(obs, info), r, term, trunc, info
+
+
 def suite_successes(policy: str, paths: list[Path]) -> int:
     return sum(run_trial(policy, str(p), task, 0, "ekf").success for p in paths for task in TASKS)
+
+
+_EVAL_ENVS: dict = {}
+
+
+def learner_successes(agent, paths: list[Path], context: bool) -> int:
+    """The learner flying each scenario and task once, as run_trial flies a policy file (trial
+    seed 0, EKF, wind, sensor noise), with the context inputs when the learner has them."""
+    wins = 0
+    for p in paths:
+        for task in TASKS:
+            key = (str(p), task, context)
+            if key not in _EVAL_ENVS:
+                env = NavEnv(scenario=str(p), task=task, mode="eval", localization="ekf", wind=True, sensor_noise=True)
+                _EVAL_ENVS[key] = WithContext(env) if context else env
+            env = _EVAL_ENVS[key]
+            obs, info = env.reset(seed=0)
+            agent.reset_episode()
+            terminated = truncated = False
+            while not (terminated or truncated):
+                obs, _r, terminated, truncated, info = env.step(agent.act(obs, 10**9, explore=False))
+            wins += int(info["arrived"])
+    return wins
 
 
 def dagger_round(env, agent, expert, labelled: ReplayBuffer, episodes: int, seed: int, first_ep: int) -> dict:
@@ -128,6 +179,8 @@ def main() -> int:
     ap.add_argument("--bc-steps-per-round", type=int, default=20000)
     ap.add_argument("--holdout", type=int, default=30, help="held-out demonstrations (episodes) for the fit error")
     ap.add_argument("--eval", type=int, default=40, help="scenarios of each suite evaluated (both tasks each)")
+    ap.add_argument("--context", action="store_true",
+                    help="the learner also reads its altitude and which range sensor is live (WithContext)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", type=Path, default=ROOT / "out" / "clone_study")
     args = ap.parse_args()
@@ -136,6 +189,7 @@ def main() -> int:
     torch.set_num_threads(1)
     args.out.mkdir(parents=True, exist_ok=True)
     env = NavEnv(mode="train", reward="shaped", wind=True, randomize_scenarios=200, task_goal_fraction=0.7)
+    env = WithContext(env) if args.context else env
     obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
     agent = make_agent(args.algo, obs_dim, act_dim, seed=args.seed,
                        obs_low=env.observation_space.low, obs_high=env.observation_space.high)
@@ -166,7 +220,7 @@ def main() -> int:
         path = args.out / f"round_{k}.npz"
         agent.export_policy(path, {"algo": args.algo, "seed": args.seed, "study_round": k})
         info["holdout_mse"] = holdout_mse(agent, held)
-        score = {name: suite_successes(str(path), paths) for name, paths in suites.items()}
+        score = {name: learner_successes(agent, paths, args.context) for name, paths in suites.items()}
         row = {"round": k, "labels": len(labelled), "bc_steps": bc_total, "bc_loss": round(loss, 5), **info,
                "train": score["train"], "validation": score["validation"],
                "wall_s": round(time.perf_counter() - t0, 1)}
