@@ -94,7 +94,9 @@ def main() -> int:
         run([*HUAUV, "plot-training", f"bundled:{name}", "--out", str(png.relative_to(ROOT)),
              "--title", f"{name}: learning curves (progress.csv)"])
         command = (BUNDLED / name / "COMMAND").read_text().strip()
+        selection = (BUNDLED / name / "SELECTION.md").read_text().split("\n", 1)[1].strip()
         sections.append(f"### {name}\n\nTrained with:\n\n```sh\n{command}\n```\n\n{wall_time(name)}.\n\n"
+                        f"How the snapshot was chosen:\n\n{selection}\n\n"
                         f"![learning curves](results_paper/{png.name})\n")
     shown = " ".join(c if " " not in c else repr(c) for c in ["huauv", *table_cmd[3:]])
     page = f"""# The paper's own method: pure RL from scratch
@@ -104,7 +106,10 @@ typed by hand). The `-paper` policies are trained as the paper trains: pure RL i
 binary reward (+100 arrival, -10 collision or time-out), 1500 episodes, one gradient step per env
 step, no demonstrations, no imitation, no shaping, the authors' single-step LSTM. Machinery the
 paper leaves open is named in each run's train.toml (beside the weights) and in its COMMAND.
-The policy shipped is the run's last one (no checkpoint selection).
+Pure RL swings between snapshots (the run's last one may fail a task that the one 50 episodes
+earlier flies), so the snapshot is chosen among the run's last ones in env1, its training
+scenario, with evaluation seed 1 (the tables below use seed 0); each policy's SELECTION.md is
+shown with its training.
 
 ## Table I rows (EKF in the loop, {args.trials} trials per row)
 
