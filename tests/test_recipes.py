@@ -1,0 +1,38 @@
+"""The training recipes in benchmarks/recipes/ are valid `huauv train --config` files for the
+algorithms they are written for, and bundled_single.toml is bundled.toml plus the LSTM mode."""
+
+from pathlib import Path
+
+import pytest
+
+from huauv_stack.commands.train import _check_env_kwargs, _imitation, _read_config_file
+from huauv_stack.learn.agents import algo_module
+from huauv_stack.learn.agents.common import config_from_dict
+
+RECIPES = Path(__file__).resolve().parents[1] / "benchmarks" / "recipes"
+ALL = ("td3-lstm", "sac-lstm", "ddpg-mlp", "sac-mlp")
+CASES = [("bundled.toml", a) for a in ALL] + [("bundled_single.toml", a) for a in ("td3-lstm", "sac-lstm")]
+
+
+@pytest.mark.parametrize(("recipe", "algo"), CASES)
+def test_recipe_loads_for_its_algorithms(recipe, algo):
+    agent, env, imitation = _read_config_file(str(RECIPES / recipe))
+    cfg = config_from_dict(algo_module(algo).Config, agent, recipe)
+    _check_env_kwargs(env, recipe)
+    assert _imitation(imitation, recipe)["demonstrator"] == "bba-glide"
+    assert cfg.train_every == 4
+    if recipe == "bundled_single.toml":
+        assert cfg.mode == "single"
+
+
+def test_single_recipe_is_bundled_plus_the_lstm_mode():
+    base = _read_config_file(str(RECIPES / "bundled.toml"))
+    single = _read_config_file(str(RECIPES / "bundled_single.toml"))
+    assert single[0].pop("mode") == "single"
+    assert single == base
+
+
+def test_mlp_agents_refuse_the_lstm_mode():
+    agent, _, _ = _read_config_file(str(RECIPES / "bundled_single.toml"))
+    with pytest.raises(ValueError, match="unknown key 'mode'"):
+        config_from_dict(algo_module("ddpg-mlp").Config, agent, "bundled_single.toml")
