@@ -94,6 +94,31 @@ def test_arrival_reward_and_training_mode_continues():
     assert env.scenario.is_free(info["target_m"])
 
 
+def test_new_training_goal_keeps_the_step_s_range_draw():
+    """On an arrival in train mode the observation toward the new goal reuses the ranges read at
+    that instant: one noisy range read per step, not a second draw of the noise."""
+    env = NavEnv(scenario="env1", task="air-water", mode="train", sensor_noise=True)
+    env.reset(seed=1, options={"start": (0.0, 0.0, 2.5), "target": (0.6, 0.0, 2.5), "yaw_rad": 0.0})
+    reads: list[np.ndarray] = []
+    read_ranges = env.sim.obs_ranges
+
+    def counted():
+        out = read_ranges()
+        reads.append(np.asarray(out[0], float).copy())
+        return out
+
+    env.sim.obs_ranges = counted
+    for _ in range(40):
+        before = len(reads)
+        obs, r, term, trunc, info = env.step(np.array([1.0, 0.0, 0.0]))
+        if info["arrived"]:
+            break
+    assert info["arrived"] and len(reads) - before == 1
+    np.testing.assert_allclose(obs[:20], np.clip(reads[-1], 0.0, 10.0), atol=1e-6)
+    d = float(np.linalg.norm(info["target_m"] - info["position_m"]))
+    assert abs(float(obs[23]) - d) < 1e-3  # the observation already points at the new goal
+
+
 def test_timeout_truncates_with_penalty():
     env = NavEnv(scenario="env1", task="air-water", max_steps=5)
     env.reset(seed=0)

@@ -121,11 +121,17 @@ class NavEnv(gym.Env):
 
     def _observe(self) -> np.ndarray:
         ranges, self._range_kind = self.sim.obs_ranges()
+        self._ranges = ranges
         self._min_range = float(ranges.min())
-        est = self._localizer.update(self.sim)
-        self._estimate = est
+        self._estimate = self._localizer.update(self.sim)
+        return self._observe_target()
+
+    def _observe_target(self) -> np.ndarray:
+        """This step's observation toward the current target, from the ranges and estimate already
+        taken: a new goal in train mode must not redraw the range noise of the same instant."""
+        est = self._estimate
         vals = ob.target_values(est.position_m, est.yaw_rad, self.target)
-        return ob.build_observation(ranges, self.prev_action, vals)
+        return ob.build_observation(self._ranges, self.prev_action, vals)
 
     # -- gym API ---------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -209,7 +215,7 @@ class NavEnv(gym.Env):
             if self.cfg.mode == "train":
                 self.target = self._random_goal(pos.copy())
                 self._prev_dist = float(np.linalg.norm(self.target - pos))
-                obs = self._observe()
+                obs = self._observe_target()
             else:
                 terminated = True
         if collided:
