@@ -77,6 +77,7 @@ def test_collision_ends_episode_with_penalty():
             break
     assert term and info["collided"] and r == -10.0
     assert np.linalg.norm(info["position_m"][:2] - 2.0) > 0.6  # stopped by the range rule before contact
+    assert info["collision_cause"] == "range<0.5m" and info["min_range_m"] < 0.5
 
 
 def test_arrival_reward_and_training_mode_continues():

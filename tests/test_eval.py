@@ -14,6 +14,7 @@ FIELDS = {
     "scenario", "task", "policy", "trials", "successes", "collisions", "timeouts", "t_air_mean",
     "t_air_std", "t_water_mean", "t_water_std", "localization", "seed",
     "commit", "commit_modified", "policy_sha256", "scenario_sha256",  # what made the row (issue 15)
+    "misses",  # the missed trials by end reason (docs/design.md, "Evaluation row JSON")
 }
 
 
@@ -109,3 +110,18 @@ def test_table_recomputes_a_row_whose_key_differs(tmp_path):
     assert out.count(": cached ") == 4 and "made by commit 000000000000; --any-commit" in out
     out = table("--trials", "2")
     assert "env1 air-water bba: recomputing, the cached row's key differs: commit: 000000000000 ->" in out
+
+
+def test_end_reason_names_the_rule_the_sensor_and_the_manoeuvre():
+    from huauv_stack.companion.observation import VelocityCommand
+    from huauv_stack.learn.evaluation import end_reason
+
+    turn = VelocityCommand(forward_mps=0.0, vertical_mps=0.0, yaw_change_rad=0.25)
+    ahead = VelocityCommand(forward_mps=0.25, vertical_mps=-0.05, yaw_change_rad=0.0)
+    hit = {"arrived": False, "collided": True, "collision_cause": "range<0.5m", "range_sensor": "sonar"}
+    assert end_reason(hit, False, turn, 0.53) == "range<0.5m (sonar), turning in place"
+    blind = {**hit, "collision_cause": "contact", "range_sensor": "lidar"}
+    assert end_reason(blind, False, ahead, 3.3) == "contact (lidar), moving forward, outside the ring's plane"
+    assert end_reason(blind, False, ahead, 0.6) == "contact (lidar), moving forward"
+    assert end_reason({"arrived": False, "collided": False}, True, ahead, 5.0) == "time-out"
+    assert end_reason({"arrived": True, "collided": False}, False, ahead, 5.0) == "arrived"

@@ -21,6 +21,9 @@ def test_suite_slice_rows_are_the_single_rows(tmp_path):
     assert (res["trials"], res["scenarios"], len(res["rows"])) == (4, 2, 4)
     assert res["successes"] == sum(r["successes"] for r in res["rows"])
     assert res["successes"] + res["collisions"] + res["timeouts"] == 4
+    # every miss is counted once by its end reason, in the row and in the suite's total
+    assert sum(res["misses"].values()) == 4 - res["successes"]
+    assert all(sum(r["misses"].values()) == r["trials"] - r["successes"] for r in res["rows"])
     assert sum(v["trials"] for v in res["by_task"].values()) == 4
     for r in res["rows"]:  # each row is the row `huauv eval --scenario FILE --task T --trials 1` gives
         single, _ = run_row("bba", r["scenario"], r["task"], trials=1, seed=0, progress=False)

@@ -71,6 +71,8 @@ def run(args) -> int:
     wall = time.perf_counter() - t0
     print(json.dumps(row))
     print(f"# {row['successes']}/{row['trials']} successes, wall {wall:.1f} s with {args.workers} worker(s)")
+    if row["misses"]:
+        print(f"# misses by end reason: {ev.format_misses(row['misses'])}")
     if json_out:
         json_out.write_text(json.dumps(row, indent=1) + "\n")
     if plot:
@@ -167,6 +169,8 @@ def _suite(args, ev) -> int:
         print(f"# {r['policy']} on suite {args.suite}: {r['successes']}/{r['trials']} successes "
               f"({r['success_pct']:.1f} %), {r['collisions']} collisions, {r['timeouts']} timeouts, "
               f"localization {r['localization']}")
+        if r["misses"]:
+            print(f"#   misses by end reason: {ev.format_misses(r['misses'])}")
     print(f"# scenarios in {SUITE_DIR / args.suite}; wall {wall:.1f} s with {args.workers} worker(s)")
     out = {**results[0], "beside": results[1:]}
     if json_out:

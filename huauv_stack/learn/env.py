@@ -202,7 +202,11 @@ class NavEnv(gym.Env):
         obs = self._observe()
         pos = sim.d.qpos[0:3]
         dist = float(np.linalg.norm(self.target - pos))
-        collided = bool(sim.contact_seen or sim.out_of_tank() or self._min_range < ob.COLLISION_RANGE_M)
+        # which rule ended the episode (a trial's end reason in the evaluation): a physical contact,
+        # leaving the tank, or a range return inside the task's 0.5 m collision range
+        cause = ("contact" if sim.contact_seen else "out-of-tank" if sim.out_of_tank()
+                 else "range<0.5m" if self._min_range < ob.COLLISION_RANGE_M else "")
+        collided = bool(cause)
         arrived = dist < ob.ARRIVAL_M and not collided
         reward = 0.0
         if self.cfg.reward == "shaped":
@@ -223,12 +227,14 @@ class NavEnv(gym.Env):
         truncated = not terminated and self.steps >= self.cfg.max_steps
         if truncated:
             reward -= 10.0
-        return obs, reward, terminated, truncated, self._info(arrived, collided)
+        return obs, reward, terminated, truncated, self._info(arrived, collided, cause)
 
-    def _info(self, arrived: bool, collided: bool) -> dict:
+    def _info(self, arrived: bool, collided: bool, collision_cause: str = "") -> dict:
         return {
             "arrived": arrived,
             "collided": collided,
+            "collision_cause": collision_cause,  # "contact", "out-of-tank", "range<0.5m" or ""
+            "min_range_m": getattr(self, "_min_range", float("nan")),
             "t_air_s": self.t_air_s,
             "t_water_s": self.t_water_s,
             "goals_reached": self.goals_reached,

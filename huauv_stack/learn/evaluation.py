@@ -14,11 +14,13 @@ from __future__ import annotations
 import hashlib
 import math
 import multiprocessing as mp
+from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from huauv_stack.companion import observation as obs_mod
 from huauv_stack.companion.loader import (  # noqa: F401  (BBA_SPECS, BUNDLED_DIR: for the table)
     BBA_SPECS,
     BUNDLED_DIR,
@@ -40,6 +42,26 @@ class TrialResult:
     t_water_s: float
     steps: int
     trajectory_m: np.ndarray = field(repr=False)
+    end: str = ""  # why the trial ended (end_reason): "arrived", "time-out" or the collision's kind
+
+
+def end_reason(info: dict, truncated: bool, last_cmd: obs_mod.VelocityCommand, nearest_before_m: float) -> str:
+    """A trial's end in words, the key a row counts its misses by: what ended it (a contact, a
+    range return inside 0.5 m, leaving the tank, the step limit), the live range sensor (LIDAR in
+    air, sonar under water) and the last command's manoeuvre. A contact with more than 1 m free on
+    every beam the step before met a structure outside the range ring's plane (a pipe or a wall
+    top above or below it)."""
+    if info["arrived"]:
+        return "arrived"
+    if truncated and not info["collided"]:
+        return "time-out"
+    cause = info.get("collision_cause") or "collision"
+    if last_cmd.forward_mps < 0.02:
+        manoeuvre = "turning in place" if abs(last_cmd.yaw_change_rad) > 0.05 else "hovering or vertical"
+    else:
+        manoeuvre = "moving forward"
+    unseen = ", outside the ring's plane" if cause == "contact" and nearest_before_m > 1.0 else ""
+    return f"{cause} ({info.get('range_sensor') or '?'}), {manoeuvre}{unseen}"
 
 
 _WORKER_CACHE: dict = {}
@@ -69,7 +91,9 @@ def run_trial(policy_spec: str, scenario: str, task: str, trial_seed: int, local
     traj = [info["position_m"]]
     while True:
         ctx = nav_context(env, info)
-        obs, _r, term, trunc, info = env.step(policy.act(obs, ctx))
+        action = policy.act(obs, ctx)
+        nearest_before_m = float(np.min(obs[: obs_mod.N_RANGES]))
+        obs, _r, term, trunc, info = env.step(action)
         traj.append(info["position_m"])
         if term or trunc:
             break
@@ -81,6 +105,7 @@ def run_trial(policy_spec: str, scenario: str, task: str, trial_seed: int, local
         t_water_s=float(info["t_water_s"]),
         steps=env.steps,
         trajectory_m=np.array(traj),
+        end=end_reason(info, bool(trunc), obs_mod.scale_action(action), nearest_before_m),
     )
 
 
@@ -237,7 +262,20 @@ def summarize(results: list[TrialResult], policy: str, scenario: str, task: str,
         "t_water_std": tw_s,
         "localization": localization,
         "seed": seed,
+        "misses": dict(Counter(r.end for r in results if not r.success and r.end).most_common()),
     }
+
+
+def count_misses(rows: list[dict]) -> dict[str, int]:
+    """The end reasons of the missed trials over rows (a row cached before the count has none)."""
+    total: Counter = Counter()
+    for row in rows:
+        total.update(row.get("misses") or {})
+    return dict(total.most_common())
+
+
+def format_misses(misses: dict[str, int]) -> str:
+    return "; ".join(f"{n} {why}" for why, n in misses.items()) or "none"
 
 
 # --- the paper's Table I ---------------------------------------------------------------------
@@ -556,7 +594,7 @@ def run_suite(
         "collisions": sum(r.collision for r in results), "timeouts": sum(r.timeout for r in results),
         "success_pct": round(100.0 * len(ok) / len(results), 2),
         "t_mission_mean": round(float(np.mean([r.t_air_s + r.t_water_s for r in ok])), 3) if ok else None,
-        "by_task": by_task, "rows": rows,
+        "by_task": by_task, "misses": count_misses(rows), "rows": rows,
     }
 
 
