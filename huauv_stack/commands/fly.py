@@ -176,6 +176,9 @@ def run(args) -> int:
         raise KeyboardInterrupt
 
     old = signal.signal(signal.SIGTERM, on_term)
+    # Ctrl-C (SIGINT) means hold, wherever the navigator was started: a shell starts a background
+    # job with SIGINT ignored, and Python then leaves it ignored, so the handler is set here
+    old_int = signal.signal(signal.SIGINT, signal.default_int_handler)
     code = 1
     try:
         log(f"connecting to {args.mavlink}; target {fmt_xyz(np.round(target, 3))} m; policy {args.policy}; tlog {tlog}")
@@ -190,6 +193,7 @@ def run(args) -> int:
         log(f"no autopilot: {err}")
     finally:
         signal.signal(signal.SIGTERM, old)
+        signal.signal(signal.SIGINT, old_int)
         if tty and not args.quiet:
             print(file=sys.stderr)
         summary = finite_json(nav.result.__dict__)  # NaN (not measured) is null: JSON has no NaN
