@@ -49,8 +49,9 @@ def end_reason(info: dict, truncated: bool, last_cmd: obs_mod.VelocityCommand, n
     """A trial's end in words, the key a row counts its misses by: what ended it (a contact, a
     range return inside 0.5 m, leaving the tank, the step limit), the live range sensor (LIDAR in
     air, sonar under water) and the last command's manoeuvre. A contact with more than 1 m free on
-    every beam the step before met a structure outside the range ring's plane (a pipe or a wall
-    top above or below it)."""
+    every beam the step before met a structure the range sensor did not see ("outside the ring's
+    plane": in air a pipe or a wall top above or below the LIDAR ring; under water also anything
+    beside or behind the sonar's 90 deg cone)."""
     if info["arrived"]:
         return "arrived"
     if truncated and not info["collided"]:
