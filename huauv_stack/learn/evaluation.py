@@ -93,7 +93,7 @@ def run_trial(policy_spec: str, scenario: str, task: str, trial_seed: int, local
     while True:
         ctx = nav_context(env, info)
         action = policy.act(obs, ctx)
-        nearest_before_m = float(np.min(obs[: obs_mod.N_RANGES]))
+        last_obs = obs
         obs, _r, term, trunc, info = env.step(action)
         traj.append(info["position_m"])
         if term or trunc:
@@ -106,7 +106,7 @@ def run_trial(policy_spec: str, scenario: str, task: str, trial_seed: int, local
         t_water_s=float(info["t_water_s"]),
         steps=env.steps,
         trajectory_m=np.array(traj),
-        end=end_reason(info, bool(trunc), obs_mod.scale_action(action), nearest_before_m),
+        end=end_reason(info, bool(trunc), obs_mod.scale_action(action), float(np.min(last_obs[: obs_mod.N_RANGES]))),
     )
 
 
