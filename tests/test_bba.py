@@ -37,7 +37,8 @@ def test_glide_variant_ignores_altitude_is_memoryless_and_is_faster_air_to_water
     assert np.array_equal(a_high, glide.act(obs, NavContext("lidar", -0.7)))
     # the straight glide toward 1.3 m above the target (3.5 m below, 4.33 m away): about
     # -2.2 m x 0.25 m/s / 4.08 m = -0.135 m/s, i.e. -0.54 in policy units
-    assert a_high[1] == pytest.approx(-2.2 * 0.25 / (4.327 - 0.25) / 0.25, abs=0.02)
+    over = BbaParams().over_target_m
+    assert a_high[1] == pytest.approx(-2.2 * 0.25 / (4.327 - over) / 0.25, abs=0.02)
     # and it has no memory: after a flight, its action on an observation is a fresh BBA's
     for _ in range(60):
         obs, _r, term, trunc, info = env.step(glide.act(obs, NavContext(info["range_sensor"], 1.0)))
@@ -47,3 +48,44 @@ def test_glide_variant_ignores_altitude_is_memoryless_and_is_faster_air_to_water
     assert rows["bba-glide"]["successes"] == rows["bba"]["successes"] == 3
     mission = {p: r["t_air_mean"] + r["t_water_mean"] for p, r in rows.items()}
     assert mission["bba-glide"] < mission["bba"] - 4.0, mission
+
+
+@pytest.mark.parametrize("glide", [False, True])
+def test_no_turn_near_the_target_creeps_toward_it_and_closes_vertically(glide):
+    """Within no_turn_m of the target the yaw change is zero whatever the heading error (a
+    target almost below has a heading error of EKF noise, and a turn under water sweeps the
+    sonar onto what is beside the vehicle); it moves forward only toward a target ahead, at the
+    approach gain x the horizontal distance x cos(heading error), and goes on closing the depth."""
+    from huauv_stack.companion import observation as ob
+    from huauv_stack.companion.bba import BbaParams
+
+    p = BbaParams(glide=glide)
+    assert p.over_target_m < 0.2 < p.no_turn_m
+    obs = np.zeros(26, np.float32)
+    obs[: ob.N_RANGES] = ob.RANGE_MAX_M  # nothing in sight
+    horiz, dz = 0.2, -0.4
+    dist, elev = float(np.hypot(horiz, dz)), float(np.arctan2(dz, horiz))
+    ctx = NavContext("sonar", -0.6)
+    for heading_err in (2.5, -2.0, 0.6):
+        obs[23:26] = dist, heading_err, elev
+        cmd = ob.scale_action(BBA(p).act(obs, ctx))
+        assert cmd.yaw_change_rad == 0.0
+        ahead = max(np.cos(heading_err), 0.0)
+        assert cmd.forward_mps == pytest.approx(p.approach_gain_ps * horiz * ahead, abs=1e-6)
+        assert cmd.vertical_mps < -0.05  # still going down to the target's depth
+    # beyond no_turn_m it turns toward a target behind it, as before
+    obs[23:26] = 1.0, 2.5, 0.0
+    assert ob.scale_action(BBA(p).act(obs, ctx)).yaw_change_rad == pytest.approx(ob.MAX_YAW_STEP_RAD, abs=1e-6)
+
+
+@pytest.mark.parametrize("trial_seed", [1, 2, 4])
+def test_glide_descends_over_env2_target_without_touching_the_pipe_beside_it(trial_seed):
+    """env2's air-water target lies 0.65 m from the axis of the underwater pipe at z = -0.5;
+    this vehicle's rotor-tip radius (0.38 m) plus the pipe's (0.15 m) leaves 0.12 m. These EKF
+    trials touched the pipe when the descent began 0.25 m short of the target; beginning within
+    over_target_m = 0.1 m, and not turning within no_turn_m, they arrive."""
+    from huauv_stack.learn.evaluation import run_trial
+
+    r = run_trial("bba-glide", "env2", "air-water", trial_seed, "ekf")
+    assert r.success, r.end
+    assert r.t_water_s > 0.0

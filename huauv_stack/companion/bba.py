@@ -43,7 +43,11 @@ class BbaParams:
     yaw_gain: float = 1.0  # yaw change per step = gain x heading error (clipped to 0.25 rad)
     vertical_gain: float = 0.8  # vertical speed = gain x altitude error (clipped to 0.25 m/s)
     align_deg: float = 25.0  # go forward only when the heading error is below this
-    over_target_m: float = 0.25  # horizontal distance that counts as "above the target"
+    # horizontal distance that counts as "above the target". At 0.25 m the descent began on the
+    # near side of the target and went down beside it: env2's target lies 0.65 m from a pipe
+    # axis, and bba-glide touched the pipe in 8 of 20 descents (12/20 -> 19/20 at 0.1 m;
+    # unchanged on the validation and train suites, docs/agents.md)
+    over_target_m: float = 0.1
     approach_gain_ps: float = 0.8  # forward speed at most this x the horizontal distance left (1/s)
     surface_margin_m: float = 0.4  # climb this far above the surface before flying on
     # glide (off in the paper's BBA): vertical decisions from the observation alone, without
@@ -58,6 +62,11 @@ class BbaParams:
     # direction with the least |deviation from the goal| + turn_cost x |turn from the heading|,
     # so the side it is already turned to stays the cheaper one
     turn_cost: float = 0.5
+    # within this horizontal distance of the target, no turning: the heading error of a target
+    # almost below is EKF noise, and a turn in place under water sweeps the sonar onto whatever
+    # is beside the vehicle. It creeps toward a target ahead and closes the rest vertically
+    # (arrival is 0.5 m in 3-D, so a target within 0.3 m beside it is reached that way)
+    no_turn_m: float = 0.3
 
 
 class BBA:
@@ -107,6 +116,11 @@ class BBA:
             # over the last metre, slow with the distance left: the vehicle (which now makes its
             # full 0.25 m/s in water too) stops at the target instead of past it
             forward = min(forward, p.approach_gain_ps * horiz)
+            if horiz < p.no_turn_m:
+                ahead = math.cos(heading_err)
+                room = _free_length(ranges, self._angles[sensor], 0.0, p.corridor_half_m) > p.follow_m - 0.3
+                forward = p.approach_gain_ps * horiz * ahead if ahead > 0.0 and room else 0.0
+                yaw_change = 0.0
         else:
             self.following = 0
             # A vertical manoeuvre (climbing out, or going straight down over the target) needs no
