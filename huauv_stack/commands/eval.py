@@ -32,9 +32,10 @@ def add_parser(sub) -> None:
     p.add_argument("--policies", default=None,
                    help="rows of --table (bundled names, bba and bba-glide; default: "
                         f"{TABLE_POLICIES}); with --suite: policies evaluated beside --policy")
-    p.add_argument("--suite", choices=["validation", "test"],
+    p.add_argument("--suite", choices=["validation", "test", "train"],
                    help="every scenario of a generated suite (docs/scenarios.md), both tasks unless --task; "
-                        "prints the per-scenario breakdown and the total, plots per-scenario success bars")
+                        "prints the per-scenario breakdown and the total, plots per-scenario success bars "
+                        "(train: the 2000 training scenarios; take a slice with --scenarios N)")
     p.add_argument("--trials-per-scenario", type=int, default=1, help="with --suite: trials per scenario and task")
     p.add_argument("--scenarios", type=int, default=None, metavar="N",
                    help="with --suite: only its first N scenarios (a quick look; a suite figure uses all)")
