@@ -52,13 +52,14 @@ def test_cli_suite_json_breakdown_and_plot(tmp_path):
     assert f"{d['successes']}/4" in r.stdout
     assert png.stat().st_size > 10_000
     only = subprocess.run(
-        [sys.executable, "-m", "huauv_stack.cli", "eval", "--suite", "test", "--scenarios", "1", "--task",
+        [sys.executable, "-m", "huauv_stack.cli", "eval", "--suite", "train", "--scenarios", "1", "--task",
          "water-air", "--policy", "bba", "--json", str(out), "--plot", str(png)],
         capture_output=True, text=True, timeout=300,
     )
     assert only.returncode == 0, only.stderr[-2000:]
     d = json.loads(out.read_text())
     assert d["tasks"] == ["water-air"] and d["trials"] == 1 and d["beside"] == []
+    assert d["suite"] == "train" and d["rows"][0]["scenario_name"] == "proc1000"  # the train suite's first seed
 
 
 @pytest.mark.parametrize("args, words", [
