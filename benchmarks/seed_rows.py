@@ -47,8 +47,11 @@ def best_per_run(selection: dict) -> dict[str, dict]:
 def evaluate(policy: str, trials: int, test_files: list[Path], workers: int, cache: dict | None = None,
              cache_path: Path | None = None) -> dict:
     """The env rows and the test suite of one policy; with a cache, a policy file (by sha256) or
-    a BBA already evaluated with the same trials and test slice is not flown again."""
-    who = sha256_file(Path(policy)) if Path(policy).exists() else policy
+    a BBA (by the sha256 of its source) already evaluated with the same trials and test slice is
+    not flown again."""
+    # a BBA is its source: a change to its rules must not reuse the figures of the old rules
+    bba_source = ROOT / "huauv_stack" / "companion" / "bba.py"
+    who = sha256_file(Path(policy)) if Path(policy).exists() else f"{policy}@{sha256_file(bba_source)[:16]}"
     key = f"{who}|{trials}|{len(test_files)}"
     if cache is not None and key in cache:
         CACHE_HITS.append(key)

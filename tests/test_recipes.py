@@ -36,3 +36,18 @@ def test_mlp_agents_refuse_the_lstm_mode():
     agent, _, _ = _read_config_file(str(RECIPES / "bundled_single.toml"))
     with pytest.raises(ValueError, match="unknown key 'mode'"):
         config_from_dict(algo_module("ddpg-mlp").Config, agent, "bundled_single.toml")
+
+
+@pytest.mark.parametrize("algo", ["ddpg-mlp", "sac-mlp"])
+def test_paper_mlp_recipe_is_the_lstm_paper_recipe_without_the_mode(algo):
+    """The MLP baselines' -paper recipe: pure RL (binary reward, no imitation, the paper's
+    defaults: one gradient step per env step), the same env machinery as the -paper LSTM runs."""
+    lstm = _read_config_file(str(RECIPES.parents[1] / "huauv_stack" / "bundled" / "td3-lstm-paper" / "train.toml"))
+    mlp = _read_config_file(str(RECIPES / "paper_mlp.toml"))
+    assert lstm[0].pop("mode") == "single"
+    assert mlp == lstm
+    agent, env, imitation = mlp
+    cfg = config_from_dict(algo_module(algo).Config, agent, "paper_mlp.toml")
+    _check_env_kwargs(env, "paper_mlp.toml")
+    assert env["reward"] == "binary" and not imitation
+    assert cfg.train_every == 1 and cfg.gradient_steps == 1 and cfg.lr == 1e-3
