@@ -167,8 +167,11 @@ def install(best: dict, run: Path, args, table: str) -> None:
         argv = ["huauv", *argv[1:]]
         if "--config" in argv:
             i = argv.index("--config") + 1
-            shutil.copyfile(ROOT / argv[i] if not Path(argv[i]).is_absolute() else argv[i], dest / "train.toml")
-            argv[i] = str((dest / "train.toml").relative_to(ROOT))
+            src = ROOT / argv[i] if not Path(argv[i]).is_absolute() else Path(argv[i])
+            if not (dest / "train.toml").exists() or not src.samefile(dest / "train.toml"):
+                shutil.copyfile(src, dest / "train.toml")  # a run trained from the installed file keeps it
+            toml = (dest / "train.toml").resolve()
+            argv[i] = str(toml.relative_to(ROOT) if toml.is_relative_to(ROOT) else toml)
         (dest / "COMMAND").write_text(" ".join(argv) + "\n")
     where = [] if args.install_dir.resolve() == BUNDLED else ["--install-dir", str(args.install_dir)]
     where_from = (["--suite", args.suite, "--trials-per-scenario", str(args.trials_per_scenario)] if args.suite
