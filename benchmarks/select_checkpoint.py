@@ -167,7 +167,7 @@ def install(best: dict, run: Path, args, table: str) -> None:
         argv = ["huauv", *argv[1:]]
         if "--config" in argv:
             i = argv.index("--config") + 1
-            src = ROOT / argv[i] if not Path(argv[i]).is_absolute() else Path(argv[i])
+            src = ROOT / argv[i]  # an absolute argv[i] stays itself
             if not (dest / "train.toml").exists() or not src.samefile(dest / "train.toml"):
                 shutil.copyfile(src, dest / "train.toml")  # a run trained from the installed file keeps it
             toml = (dest / "train.toml").resolve()
