@@ -122,8 +122,62 @@ def test_uncertainty_with_hysteresis():
     assert d.mode == Mode.BBA and d.faults == ("uncertainty: position covariance not finite",)
 
 
-def test_collision_imminent_with_hysteresis():
+def test_collision_floor_fires_whatever_the_motion():
     sup = Supervisor()
+    d = sup.step(h(rng=0.55))  # the first step: no closing speed known yet
+    assert d.mode == Mode.BBA and d.faults == ("collision_imminent: closest range 0.550 m < 0.6 m",)
+
+
+def test_passing_an_obstacle_inside_the_collision_range_without_closing_in_is_no_fault():
+    sup = Supervisor()
+    # a wall passed at 0.7 m for 6 s, 2 cm of range noise: the way the BBA passes (corridor 0.65 m)
+    noise = np.random.default_rng(0).normal(0.0, 0.02, 30)
+    assert modes(sup, [h(rng=0.7 + e) for e in noise]) == ["policy"] * 30
+    assert abs(sup.closing_mps) < 0.15
+
+
+APPROACH = (1.2, 1.1, 1.0, 0.9, 0.8, 0.7)  # 0.5 m/s towards a wall: 0.1 m per 0.2 s step
+
+
+def test_closing_in_fires_on_the_time_to_collision():
+    sup = Supervisor()
+    # the smoothed closing speed after k steps is 0.5 (1 - 0.5^k) m/s: 0.25, 0.375, 0.44, 0.47, 0.48
+    got = modes(sup, [h(rng=r) for r in APPROACH])
+    assert got == ["policy"] * 5 + ["bba"]  # at 0.8 m not yet inside the range
+    assert sup.closing_mps == pytest.approx(0.5 * (1 - 0.5**5))
+    # (0.7 - 0.5) / 0.484 = 0.41 s < 1.5 s
+    assert sup.switches[0].reasons[0] == ("collision_imminent: closest range 0.700 m closing at 0.48 m/s, "
+                                          "0.4 s from 0.5 m < 1.5 s")
+    # a creep at 0.05 m/s reaches the floor first: at 0.62 m it is 2.4 s from 0.5 m
+    slow = Supervisor()
+    creep = [h(rng=0.79 - 0.01 * k) for k in range(25)]  # 0.79 ... 0.55 m
+    first = modes(slow, creep).index("bba")
+    assert creep[first].min_range_m == pytest.approx(0.59)
+    assert slow.switches[0].reasons[0] == "collision_imminent: closest range 0.590 m < 0.6 m"
+
+
+def test_collision_hand_back_needs_room_for_recover_s():
+    sup = Supervisor()
+    modes(sup, [h(rng=r) for r in APPROACH])
+    assert sup.mode == Mode.BBA
+    # backing off to 0.9 m and staying: opening, then still, so the time to collision is infinite
+    got = modes(sup, [h(rng=0.9)] * (RECOVER_STEPS + 1))
+    assert got == ["bba"] * RECOVER_STEPS + ["policy"]
+
+    # inside collision_clear_m, closing in at 2.1 s from 0.5 m is no fault (> 1.5 s) but no room
+    # either (< twice 1.5 s): the clear run starts again after it
+    sup = Supervisor()
+    modes(sup, [h(rng=0.55)])
+    seq = [h(rng=0.9)] * 5 + [h(rng=0.86), h(rng=0.82)] + [h(rng=0.82)] * (RECOVER_STEPS + 1)
+    ds = [sup.step(x) for x in seq]
+    assert not any(d.faults for d in ds)
+    assert sup.closing_mps < 0.1  # still at 0.82 m: the closing speed decays
+    assert [str(d.mode) for d in ds] == ["bba"] * (7 + RECOVER_STEPS) + ["policy"]
+
+
+def test_distance_alone_is_the_rule_before_with_ttc_0():
+    old = SupervisorParams(collision_floor_m=0.8, collision_ttc_s=0.0)
+    sup = Supervisor(old)
     seq = [h(rng=2.0), h(rng=0.65)] + [h(rng=1.0)] * 20 + [h(rng=1.2)] * (RECOVER_STEPS + 1)
     got = modes(sup, seq)
     assert got[:2] == ["policy", "bba"] and got[2:-1] == ["bba"] * (20 + RECOVER_STEPS) and got[-1] == "policy"
@@ -242,7 +296,7 @@ def test_invariants_on_random_sequences(seq):
         j = i
         while j >= 0 and times[i] - times[j] <= P.recover_s - 1e-9:
             x = seq[j]
-            assert x.policy_asked and not ds[j].faults and x.min_range_m >= P.collision_clear_m
+            assert x.policy_asked and not ds[j].faults and x.min_range_m >= P.collision_range_m
             j -= 1
         assert j >= 0  # the clear run started after a step that was not clear
     assert len(sup.switches) <= len(seq)

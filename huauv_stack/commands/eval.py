@@ -44,6 +44,11 @@ def add_parser(sub) -> None:
     p.add_argument("--any-commit", action="store_true",
                    help="with --table: reuse a cached row made by another code commit (the policy, scenario, "
                         "trials, seed and localization must still match); the table says which rows")
+    p.add_argument("--supervised", action="store_true",
+                   help="one row: the learned policy flies under the supervisor, the BBA taking over on a fault, "
+                        "as `huauv fly` flies it (docs/supervisor.md); the row adds the policy's share of the steps")
+    p.add_argument("--supervisor-param", action="append", default=[], metavar="NAME=VALUE",
+                   help="with --supervised: override a supervisor parameter (docs/supervisor.md), repeatable")
     p.add_argument("--ray", nargs="?", const="local", metavar="ADDRESS", help="run trials as Ray tasks")
     p.set_defaults(func=run)
 
@@ -51,6 +56,10 @@ def add_parser(sub) -> None:
 def run(args) -> int:
     from huauv_stack.learn import evaluation as ev
 
+    if args.supervisor_param and not args.supervised:
+        raise UserError("--supervisor-param goes with --supervised")
+    if args.supervised and (args.suite or args.table):
+        raise UserError("--supervised is for one row: leave out --suite and --table")
     if args.suite:
         return _suite(args, ev)
     if args.scenarios is not None or args.trials_per_scenario != 1:
@@ -67,11 +76,16 @@ def run(args) -> int:
     json_out = output_file(args.json_out, "--json", (".json",))  # checked before the trials run
     plot = output_file(args.plot, "--plot", (".png",))
     t0 = time.perf_counter()
+    supervisor = tuple(args.supervisor_param) if args.supervised else None
     row, results = ev.run_row(args.policy, args.scenario, args.task, args.trials, args.seed,
-                              args.localization, args.workers, ray_address=args.ray)
+                              args.localization, args.workers, ray_address=args.ray, supervisor=supervisor)
     wall = time.perf_counter() - t0
     print(json.dumps(row))
     print(f"# {row['successes']}/{row['trials']} successes, wall {wall:.1f} s with {args.workers} worker(s)")
+    if supervisor is not None:
+        print(f"# supervised: the learned policy flew {100 * row['policy_share_mean']:.1f} % of the steps (lowest "
+              f"trial {100 * row['policy_share_min']:.1f} %), {row['handovers_mean']:.2f} hand-overs per trial; "
+              f"{row['arrived_policy_90']}/{row['trials']} arrived with the policy flying >= 90 %")
     if row["misses"]:
         print(f"# misses by end reason: {ev.format_misses(row['misses'])}")
     if json_out:

@@ -19,13 +19,19 @@ Checks, every step with an observation (a fault switches policy -> bba at once):
   policy_late         the policy took longer than `policy_deadline_s` (wall time);
   uncertainty         sqrt(trace) of the estimate's position covariance > `max_position_sigma_m`
                       (or the covariance is not finite);
-  collision_imminent  the closest of the 20 ranges < `collision_range_m`;
+  collision_imminent  the closest of the 20 ranges < `collision_floor_m`, or < `collision_range_m`
+                      while closing in: at the closing speed (the closest range's fall per
+                      second, smoothed over steps) it reaches the task's 0.5 m collision range
+                      within `collision_ttc_s`. Passing an obstacle at 0.6-0.8 m without
+                      closing in is how the BBA (and its students) fly by design
+                      (`BbaParams.corridor_half_m` 0.65 m), so distance alone is no fault;
   link_stale          the telemetry the observation is built from is older than `link_stale_s`.
 And `link_age_s > link_lost_s` (no telemetry at all) starts the failsafe from any mode.
 
 Hysteresis: back from bba to policy only when every check has been clear for `recover_s`, where
 clear is stricter than "no fault": the position sigma below `position_sigma_clear_m` and the
-closest range above `collision_clear_m`. A policy that faults (invalid or late) in
+closest range above `collision_clear_m` (or above `collision_range_m` with twice `collision_ttc_s`
+to go). A policy that faults (invalid or late) in
 `max_policy_faults` separate episodes is latched off for the rest of the mission. When the link
 comes back after a failsafe, the BBA flies first (and the policy after `recover_s` clear).
 
@@ -56,8 +62,13 @@ class SupervisorParams:
     max_position_sigma_m: float = param(
         1.0, "m", 0.05, 10.0, "sqrt(trace(P_pos)) above this: the estimate is too uncertain for the policy")
     position_sigma_clear_m: float = param(0.5, "m", 0.01, 10.0, "sqrt(trace(P_pos)) below this counts as clear")
+    collision_floor_m: float = param(
+        0.6, "m", 0.5, 5.0, "closest range below this: collision imminent (the task's collision is 0.5 m)")
     collision_range_m: float = param(
-        0.8, "m", 0.5, 5.0, "closest range below this: collision imminent (the task's collision is 0.5 m)")
+        0.8, "m", 0.5, 5.0, "closest range below this and closing in faster than collision_ttc_s allows: imminent")
+    collision_ttc_s: float = param(
+        1.5, "s", 0.0, 30.0, "imminent when the closing speed would bring the closest range to 0.5 m within this "
+        "(0: distance alone)")
     collision_clear_m: float = param(1.1, "m", 0.5, 10.0, "closest range above this counts as clear")
     link_stale_s: float = param(0.6, "s", 0.05, 10.0, "telemetry older than this: stale, the BBA flies")
     link_lost_s: float = param(1.5, "s", 0.1, 60.0, "no telemetry for this long: lost link failsafe")
@@ -70,7 +81,8 @@ class SupervisorParams:
 
     def __post_init__(self) -> None:
         validate(self)
-        pairs = (("position_sigma_clear_m", "max_position_sigma_m"), ("collision_range_m", "collision_clear_m"),
+        pairs = (("position_sigma_clear_m", "max_position_sigma_m"), ("collision_floor_m", "collision_range_m"),
+                 ("collision_range_m", "collision_clear_m"),
                  ("link_stale_s", "link_lost_s"))
         for low, high in pairs:
             if not getattr(self, low) <= getattr(self, high):
@@ -198,6 +210,8 @@ class Supervisor:
         self._surfaced = False
         self._last_altitude = math.nan
         self._last_vertical_mps = 0.0
+        self._last_range_m = math.nan
+        self.closing_mps = 0.0  # the closest range's smoothed fall per second (> 0: closing in)
 
     # -- transitions -----------------------------------------------------------------------
     def _switch(self, to: Mode, reasons) -> None:
@@ -272,8 +286,11 @@ class Supervisor:
         if not sigma <= p.max_position_sigma_m:
             faults.append(f"uncertainty: position sigma {sigma:.2f} m > {p.max_position_sigma_m:g} m"
                           if math.isfinite(sigma) else "uncertainty: position covariance not finite")
-        if h.min_range_m < p.collision_range_m:
-            faults.append(f"collision_imminent: closest range {h.min_range_m:.3f} m < {p.collision_range_m:g} m")
+        if h.policy_asked:
+            self._track_closing(h)
+        collision = self._collision(h.min_range_m)
+        if collision:
+            faults.append(collision)
         if h.link_age_s > p.link_stale_s:
             faults.append(f"link_stale: telemetry {h.link_age_s:.2f} s old > {p.link_stale_s:g} s")
 
@@ -288,8 +305,13 @@ class Supervisor:
         if self.mode == Mode.POLICY and faults:
             self._switch(Mode.BBA, faults)
         elif self.mode == Mode.BBA and self.have_policy and not self.latched:
-            clear = (not faults and h.policy_asked and sigma <= p.position_sigma_clear_m
-                     and h.min_range_m >= p.collision_clear_m)
+            # hysteresis on both: closer than collision_clear_m the way back needs twice the
+            # time to collision that would have made it imminent
+            # (collision_ttc_s 0: distance alone, the rule before the time to collision)
+            room = h.min_range_m >= p.collision_clear_m or (
+                p.collision_ttc_s > 0.0 and h.min_range_m >= p.collision_range_m
+                and self.time_to_collision_s(h.min_range_m) >= 2 * p.collision_ttc_s)
+            clear = not faults and h.policy_asked and sigma <= p.position_sigma_clear_m and room
             if not clear:
                 self._clear_since = None
             else:
@@ -298,6 +320,29 @@ class Supervisor:
                 if self.t_s - self._clear_since >= p.recover_s - 1e-9:
                     self._switch(Mode.POLICY, (f"every check clear for {p.recover_s:g} s",))
         return Decision(self.mode, action if self.mode == Mode.POLICY and h.policy_asked else None, tuple(faults))
+
+    def _track_closing(self, h: Health) -> None:
+        # half of each new step's fall rate: one noisy step (2 cm range noise over a 0.2 s step
+        # is 0.1 m/s) moves the estimate half as much. A range that jumps down (an obstacle
+        # turned into view) reads as a fast approach for a few steps: the safe side.
+        r = float(h.min_range_m)
+        if math.isfinite(self._last_range_m) and math.isfinite(r) and h.dt_s > 0.0:
+            self.closing_mps = 0.5 * self.closing_mps + 0.5 * (self._last_range_m - r) / float(h.dt_s)
+        self._last_range_m = r
+
+    def time_to_collision_s(self, r: float) -> float:
+        """Seconds until the closest range r reaches the 0.5 m collision range at the closing speed."""
+        return (r - ob.COLLISION_RANGE_M) / self.closing_mps if self.closing_mps > 0.0 else math.inf
+
+    def _collision(self, r: float) -> str | None:
+        p = self.p
+        if r < p.collision_floor_m:
+            return f"collision_imminent: closest range {r:.3f} m < {p.collision_floor_m:g} m"
+        ttc = self.time_to_collision_s(r)
+        if r < p.collision_range_m and ttc < p.collision_ttc_s:
+            return (f"collision_imminent: closest range {r:.3f} m closing at {self.closing_mps:.2f} m/s, "
+                    f"{ttc:.1f} s from {ob.COLLISION_RANGE_M:g} m < {p.collision_ttc_s:g} s")
+        return None
 
     def summary(self) -> dict:
         return {

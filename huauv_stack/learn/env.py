@@ -242,6 +242,8 @@ class NavEnv(gym.Env):
             "target_m": self.target.copy(),
             "range_sensor": self._range_kind if hasattr(self, "_range_kind") else "",
             "estimate_m": self._estimate.position_m.copy() if hasattr(self, "_estimate") else None,
+            # (3, 3) m^2, the localizer's: what the supervisor's uncertainty check reads
+            "estimate_cov_m2": self._estimate.position_cov.copy() if hasattr(self, "_estimate") else None,
         }
 
 

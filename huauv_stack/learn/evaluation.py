@@ -43,6 +43,8 @@ class TrialResult:
     steps: int
     trajectory_m: np.ndarray = field(repr=False)
     end: str = ""  # why the trial ended (end_reason): "arrived", "time-out" or the collision's kind
+    policy_steps: int | None = None  # supervised: the steps the learned policy flew (the BBA the rest)
+    handovers: int | None = None  # supervised: switches policy -> bba
 
 
 def end_reason(info: dict, truncated: bool, last_cmd: obs_mod.VelocityCommand, nearest_before_m: float) -> str:
@@ -79,25 +81,50 @@ def _env_for(scenario: str, task: str, localization: str):
     return _WORKER_CACHE[key]
 
 
-def run_trial(policy_spec: str, scenario: str, task: str, trial_seed: int, localization: str = "truth") -> TrialResult:
+def _supervised(policy_spec: str, supervisor: tuple[str, ...]):
+    """The learned policy under the supervisor (docs/supervisor.md) with SupervisorParams
+    overrides NAME=VALUE, as `huauv fly` runs it on the vehicle; one per worker process."""
+    from huauv_stack.companion.supervisor import SupervisedPolicy, SupervisorParams
+
+    key = ("supervised", policy_spec, supervisor)
+    if key not in _WORKER_CACHE:
+        _WORKER_CACHE[key] = SupervisedPolicy(load_nav_policy(policy_spec).policy,
+                                              SupervisorParams().with_overrides(list(supervisor)))
+    return _WORKER_CACHE[key]
+
+
+def run_trial(policy_spec: str, scenario: str, task: str, trial_seed: int, localization: str = "truth",
+              supervisor: tuple[str, ...] | None = None) -> TrialResult:
+    """One trial; supervisor (a tuple of SupervisorParams overrides, () for the defaults): the
+    learned policy flies under the supervisor, the BBA taking over on a fault."""
     from huauv_stack.learn.env import nav_context
 
     env = _env_for(scenario, task, localization)
-    key = ("policy", policy_spec)
-    if key not in _WORKER_CACHE:
-        _WORKER_CACHE[key] = load_nav_policy(policy_spec)
-    policy = _WORKER_CACHE[key]
+    if supervisor is None:
+        key = ("policy", policy_spec)
+        if key not in _WORKER_CACHE:
+            _WORKER_CACHE[key] = load_nav_policy(policy_spec)
+        policy = _WORKER_CACHE[key]
+        fly = policy.act
+    else:
+        policy = _supervised(policy_spec, supervisor)
+
+        def fly(obs, ctx):
+            return policy.act(obs, ctx, position_cov=info["estimate_cov_m2"])
     policy.reset()
     obs, info = env.reset(seed=trial_seed)
     traj = [info["position_m"]]
     while True:
-        ctx = nav_context(env, info)
-        action = policy.act(obs, ctx)
+        action = fly(obs, nav_context(env, info))
         last_obs = obs
         obs, _r, term, trunc, info = env.step(action)
         traj.append(info["position_m"])
         if term or trunc:
             break
+    flown = {}
+    if supervisor is not None:
+        flown = {"policy_steps": int(policy.sup.steps_in_mode.get("policy", 0)),
+                 "handovers": sum(s.to_mode == "bba" for s in policy.switches)}
     return TrialResult(
         success=bool(info["arrived"]),
         collision=bool(info["collided"]),
@@ -107,6 +134,7 @@ def run_trial(policy_spec: str, scenario: str, task: str, trial_seed: int, local
         steps=env.steps,
         trajectory_m=np.array(traj),
         end=end_reason(info, bool(trunc), obs_mod.scale_action(action), float(np.min(last_obs[: obs_mod.N_RANGES]))),
+        **flown,
     )
 
 
@@ -124,13 +152,16 @@ def run_row(
     workers: int = 1,
     progress: bool = True,
     ray_address: str | None = None,
+    supervisor: tuple[str, ...] | None = None,
 ) -> tuple[dict, list[TrialResult]]:
+    """`trials` trials of one policy, scenario and task; supervisor: see run_trial (the row then
+    has "supervisor" and the learned policy's share of the steps)."""
     if trials < 1:
         raise UserError(f"--trials must be >= 1, got {trials}")
     if workers < 1:
         raise UserError(f"--workers must be >= 1, got {workers}")
-    key = row_key(policy, scenario, task, trials, seed, localization)  # bad policy or scenario: before any trial
-    jobs = [(policy, scenario, task, seed * TRIAL_SEED_STRIDE + i, localization) for i in range(trials)]
+    key = row_key(policy, scenario, task, trials, seed, localization, supervisor)  # bad input: before any trial
+    jobs = [(policy, scenario, task, seed * TRIAL_SEED_STRIDE + i, localization, supervisor) for i in range(trials)]
     from tqdm import tqdm
 
     bar = tqdm(total=trials, desc=f"{scenario} {task} {policy}", disable=not progress, leave=False)
@@ -152,13 +183,24 @@ def run_row(
                 bar.update()
                 bar.set_postfix(success=sum(r.success for r in results))
     bar.close()
-    return {**summarize(results, policy, scenario, task, localization, seed), **key}, results
+    return {**summarize(results, policy, scenario, task, localization, seed), **key, **who_flew_row(results)}, results
+
+
+def who_flew_row(results: list[TrialResult]) -> dict:
+    """A supervised row's share of the steps the learned policy flew (per trial: mean and the
+    lowest), the trials where it flew >= 90 % of the steps and arrived, and the hand-overs."""
+    if not results or results[0].policy_steps is None:
+        return {}
+    shares = [r.policy_steps / max(r.steps, 1) for r in results]
+    return {"policy_share_mean": round(float(np.mean(shares)), 4), "policy_share_min": round(min(shares), 4),
+            "arrived_policy_90": sum(r.success and s >= 0.9 for r, s in zip(results, shares, strict=True)),
+            "handovers_mean": round(float(np.mean([r.handovers for r in results])), 3)}
 
 
 # --- what made a row -----------------------------------------------------------------------
 
 KEY_FIELDS = ("scenario", "task", "policy", "trials", "seed", "localization", "commit", "policy_sha256",
-              "scenario_sha256")
+              "scenario_sha256", "supervisor")
 
 
 def sha256_file(path: Path) -> str:
@@ -190,19 +232,33 @@ def policy_file(spec: str) -> Path | None:
     return nav.path / POLICY_FILE if nav.path.is_dir() else nav.path
 
 
-def row_key(policy: str, scenario: str, task: str, trials: int, seed: int, localization: str) -> dict:
+def row_key(policy: str, scenario: str, task: str, trials: int, seed: int, localization: str,
+            supervisor: tuple[str, ...] | None = None) -> dict:
     """What a row is the result of: the request, the code's commit and the policy's and the
-    scenario's bytes. Checks the policy and the scenario (one-line UserError) on the way."""
+    scenario's bytes (and, supervised, the supervisor's parameters). Checks the policy, the
+    scenario and the supervisor's overrides (one-line UserError) on the way."""
     from sim.scenario import load_scenario
 
     sc = load_scenario(scenario)
     sc.task(task)
     src = Path(sc.source)
     pf = policy_file(policy)
-    return {"scenario": scenario, "task": task, "policy": policy, "trials": int(trials), "seed": int(seed),
-            "localization": localization, **code_commit(),
-            "policy_sha256": sha256_file(pf) if pf is not None else None,
-            "scenario_sha256": sha256_file(src) if src.is_file() else None}
+    key = {"scenario": scenario, "task": task, "policy": policy, "trials": int(trials), "seed": int(seed),
+           "localization": localization, **code_commit(),
+           "policy_sha256": sha256_file(pf) if pf is not None else None,
+           "scenario_sha256": sha256_file(src) if src.is_file() else None}
+    if supervisor is not None:
+        from dataclasses import asdict
+
+        from huauv_stack.companion.supervisor import SupervisorParams
+
+        if pf is None:
+            raise UserError(f"--supervised: {policy} is a BBA; the supervisor supervises a learned policy")
+        try:
+            key["supervisor"] = asdict(SupervisorParams().with_overrides(list(supervisor)))
+        except ValueError as err:
+            raise UserError(f"--supervisor-param: {err}") from None
+    return key
 
 
 def key_mismatch(row: dict, key: dict, any_commit: bool = False) -> list[str]:
@@ -212,7 +268,8 @@ def key_mismatch(row: dict, key: dict, any_commit: bool = False) -> list[str]:
     for k in KEY_FIELDS:
         if k == "commit" and any_commit:
             continue
-        have, want = row.get(k, "<missing>"), key.get(k)
+        missing = None if k == "supervisor" else "<missing>"  # a row without one flew unsupervised
+        have, want = row.get(k, missing), key.get(k)
         if have != want:
             out.append(f"{k}: {_short(have)} -> {_short(want)}")
     return out

@@ -1,0 +1,65 @@
+"""Who flies under the supervisor: for each policy, scenario and task, `huauv eval --supervised`
+with the supervisor's collision rule as it is and as it was (distance alone, 0.8 m in, 1.1 m
+clear: `collision_floor_m=0.8 collision_ttc_s=0`), side by side. Prints a markdown table of
+successes, collisions and the learned policy's share of the steps; every cell is a row the
+command computed (docs/supervisor.md quotes its output).
+
+    .venv/bin/python benchmarks/supervisor_share.py [--trials 20] [--workers 1]
+        [--policies sac-lstm,td3-lstm] [--scenarios env1,env2] [--localization ekf] [--json FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+RULES = {
+    "distance alone (before)": ("collision_floor_m=0.8", "collision_ttc_s=0"),
+    "time to collision (now)": (),
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--trials", type=int, default=20)
+    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--policies", default="sac-lstm,td3-lstm", help="bundled names")
+    p.add_argument("--scenarios", default="env1,env2")
+    p.add_argument("--localization", default="ekf", choices=["truth", "ekf"])
+    p.add_argument("--json", metavar="FILE", help="write every row here")
+    a = p.parse_args(argv)
+    from huauv_stack.learn.evaluation import run_row
+
+    rows = []
+    t0 = time.perf_counter()
+    head = ("| policy | scenario | task | " + " | ".join(f"{r}: arrived, collisions, policy share (lowest)"
+                                                     for r in RULES) + " |")
+    lines = [head, "| --- " * (3 + len(RULES)) + "|"]
+    for name in a.policies.split(","):
+        for scenario in a.scenarios.split(","):
+            for task in ("air-water", "water-air"):
+                cells = []
+                for rule, overrides in RULES.items():
+                    row, _ = run_row(f"bundled:{name}", scenario, task, a.trials, 0, a.localization, a.workers,
+                                     progress=False, supervisor=overrides)
+                    row["rule"] = rule
+                    rows.append(row)
+                    cells.append(f"{row['successes']}/{row['trials']}, {row['collisions']}, "
+                                 f"{100 * row['policy_share_mean']:.0f} % ({100 * row['policy_share_min']:.0f} %)")
+                lines.append(f"| {name} | {scenario} | {task} | " + " | ".join(cells) + " |")
+                print(lines[-1] if len(lines) > 3 else "\n".join(lines), flush=True)
+    print(f"# {a.trials} trials per cell, localization {a.localization}, evaluation seed 0; "
+          f"wall {time.perf_counter() - t0:.0f} s")
+    if a.json:
+        Path(a.json).write_text(json.dumps(rows, indent=1) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
