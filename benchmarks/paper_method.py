@@ -89,6 +89,39 @@ def critic_check(name: str) -> str:
             f"exceed 100 / (1 - {gamma}) = {bound:,.0f}, and the estimate was {verdict}")
 
 
+PROBE = ROOT / "benchmarks" / "paper_mlp_probe"
+
+
+def probe_section() -> str:
+    """The sac-mlp probe runs (benchmarks/paper_mlp_probe/: progress.csv, config.json and the
+    train.toml of each) beside the two -paper runs, as benchmarks/critic_growth.py prints them."""
+    runs = sorted(p for p in PROBE.iterdir() if (p / "progress.csv").exists())
+    cmd = [sys.executable, "benchmarks/critic_growth.py", *(str(p.relative_to(ROOT)) for p in runs),
+           "huauv_stack/bundled/ddpg-mlp-paper", "huauv_stack/bundled/sac-lstm-paper"]
+    table = run(cmd).strip()
+    shown = " ".join([".venv/bin/python", *cmd[1:]])
+    return f"""## Why the MLP baselines' critics grow: a probe
+
+sac-mlp-paper was started with the MLP recipe (benchmarks/recipes/paper_mlp.toml) and stopped at
+episode 362 when its critic grew as ddpg-mlp-paper's had; two short runs then changed one thing
+each: the training precision (`precision = "float32"`; the MLPs train in bf16 by default, the
+LSTMs in float32) and the number of critics (`n_critics = 2`, standard SAC). Each run's
+progress.csv, config.json and train.toml are in benchmarks/paper_mlp_probe/. The actor's mean Q
+(-actor_loss) by episode:
+
+```
+$ {shown}
+{table}
+```
+
+Precision is not the cause: float32 grows as bf16 does. Two critics slow the growth about
+threefold by episode 200 and do not stop it, while the LSTM agent's Q stays near the value of its
+returns. What the MLPs have that the LSTMs do not is the raw observation at the first layer
+(ranges up to 10 m, the target distance up to 30 m; the LSTM's features are bounded): a likely
+next probe, not yet run. sac-mlp-paper has no row here for that reason.
+"""
+
+
 def run(cmd: list[str]) -> str:
     print("$", " ".join(cmd), flush=True)
     r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
@@ -155,6 +188,7 @@ Row by row:
 
 Trajectory plots and every row's JSON are in docs/results_paper/.
 
+{probe_section()}
 ## Training
 
 {chr(10).join(sections)}

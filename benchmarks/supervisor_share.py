@@ -6,6 +6,10 @@ command computed (docs/supervisor.md quotes its output).
 
     .venv/bin/python benchmarks/supervisor_share.py [--trials 20] [--workers 1]
         [--policies sac-lstm,td3-lstm] [--scenarios env1,env2] [--localization ekf] [--json FILE]
+    .venv/bin/python benchmarks/supervisor_share.py --print FILE   # the table of a saved --json
+
+A cell: arrivals, collisions, the policy's mean share of the steps (the lowest trial's), and the
+trials that arrived with the policy flying >= 90 % of the steps (the demo's target).
 """
 
 from __future__ import annotations
@@ -25,6 +29,24 @@ RULES = {
 }
 
 
+def cell(row: dict) -> str:
+    return (f"{row['successes']}/{row['trials']}, {row['collisions']}, {100 * row['policy_share_mean']:.0f} % "
+            f"({100 * row['policy_share_min']:.0f} %), {row['arrived_policy_90']}")
+
+
+def table(rows: list[dict]) -> list[str]:
+    """One line per (policy, scenario, task), one cell per rule, in the order the rows came."""
+    head = "| policy | scenario | task | " + " | ".join(RULES) + " |"
+    lines = [head, "| --- " * (3 + len(RULES)) + "|"]
+    by_line: dict[tuple, dict] = {}
+    for r in rows:
+        by_line.setdefault((r["policy"].removeprefix("bundled:"), r["scenario"], r["task"]), {})[r["rule"]] = r
+    for (name, scenario, task), cells in by_line.items():
+        lines.append(f"| {name} | {scenario} | {task} | "
+                     + " | ".join(cell(cells[rule]) if rule in cells else "-" for rule in RULES) + " |")
+    return lines
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--trials", type=int, default=20)
@@ -33,27 +55,27 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--scenarios", default="env1,env2")
     p.add_argument("--localization", default="ekf", choices=["truth", "ekf"])
     p.add_argument("--json", metavar="FILE", help="write every row here")
+    p.add_argument("--print", dest="print_json", metavar="FILE", help="print the table of a saved --json and stop")
     a = p.parse_args(argv)
+    if a.print_json:
+        rows = json.loads(Path(a.print_json).read_text())
+        print("\n".join(table(rows)))
+        print(f"# {rows[0]['trials']} trials per cell, localization {rows[0]['localization']}, evaluation seed "
+              f"{rows[0]['seed']}, commit {str(rows[0]['commit'])[:12]}")
+        return 0
     from huauv_stack.learn.evaluation import run_row
 
     rows = []
     t0 = time.perf_counter()
-    head = ("| policy | scenario | task | " + " | ".join(f"{r}: arrived, collisions, policy share (lowest)"
-                                                     for r in RULES) + " |")
-    lines = [head, "| --- " * (3 + len(RULES)) + "|"]
     for name in a.policies.split(","):
         for scenario in a.scenarios.split(","):
             for task in ("air-water", "water-air"):
-                cells = []
                 for rule, overrides in RULES.items():
                     row, _ = run_row(f"bundled:{name}", scenario, task, a.trials, 0, a.localization, a.workers,
                                      progress=False, supervisor=overrides)
-                    row["rule"] = rule
-                    rows.append(row)
-                    cells.append(f"{row['successes']}/{row['trials']}, {row['collisions']}, "
-                                 f"{100 * row['policy_share_mean']:.0f} % ({100 * row['policy_share_min']:.0f} %)")
-                lines.append(f"| {name} | {scenario} | {task} | " + " | ".join(cells) + " |")
-                print(lines[-1] if len(lines) > 3 else "\n".join(lines), flush=True)
+                    rows.append({**row, "rule": rule})
+                print(table(rows)[-1], flush=True)
+    print("\n".join(table(rows)))
     print(f"# {a.trials} trials per cell, localization {a.localization}, evaluation seed 0; "
           f"wall {time.perf_counter() - t0:.0f} s")
     if a.json:

@@ -35,8 +35,8 @@ def cov(sigma: float) -> np.ndarray:
     return np.eye(3) * sigma**2 / 3.0  # sqrt(trace) = sigma
 
 
-def h(action=GOOD, sigma=0.1, rng=3.0, age=0.0, alt=1.0, latency=0.001, dt=0.2, error="", asked=True):
-    return Health(dt, action, error, latency, cov(sigma), rng, age, alt, asked)
+def h(action=GOOD, sigma=0.1, rng=3.0, age=0.0, alt=1.0, latency=0.001, dt=0.2, error="", asked=True, sensor=""):
+    return Health(dt, action, error, latency, cov(sigma), rng, age, alt, asked, sensor)
 
 
 def modes(sup, healths):
@@ -154,6 +154,17 @@ def test_closing_in_fires_on_the_time_to_collision():
     first = modes(slow, creep).index("bba")
     assert creep[first].min_range_m == pytest.approx(0.59)
     assert slow.switches[0].reasons[0] == "collision_imminent: closest range 0.590 m < 0.6 m"
+
+
+def test_a_range_jump_at_the_sensor_switch_is_not_motion():
+    # diving: the lidar's 1.44 m, then the forward sonar's 0.75 m on the next step
+    sup = Supervisor()
+    got = modes(sup, [h(rng=1.44, sensor="lidar"), h(rng=0.75, sensor="sonar"), h(rng=0.75, sensor="sonar")])
+    assert got == ["policy"] * 3 and sup.closing_mps == 0.0
+    # the same jump on one sensor: an obstacle turned into view, read as 3.45 m/s of approach
+    same = Supervisor()
+    assert modes(same, [h(rng=1.44, sensor="sonar"), h(rng=0.75, sensor="sonar")]) == ["policy", "bba"]
+    assert same.closing_mps == pytest.approx(0.5 * (1.44 - 0.75) / 0.2)
 
 
 def test_collision_hand_back_needs_room_for_recover_s():

@@ -118,6 +118,7 @@ class Health:
     link_age_s: float = 0.0  # age of the newest telemetry the step is built from (s)
     altitude_m: float = math.nan  # estimated height above the water surface (m; negative: depth)
     policy_asked: bool = True  # False: no new observation this step (the policy was not run)
+    range_sensor: str = ""  # the sensor the ranges come from ("lidar" in air, "sonar" underwater)
 
 
 @dataclass(frozen=True)
@@ -211,6 +212,7 @@ class Supervisor:
         self._last_altitude = math.nan
         self._last_vertical_mps = 0.0
         self._last_range_m = math.nan
+        self._last_sensor = ""
         self.closing_mps = 0.0  # the closest range's smoothed fall per second (> 0: closing in)
 
     # -- transitions -----------------------------------------------------------------------
@@ -324,11 +326,15 @@ class Supervisor:
     def _track_closing(self, h: Health) -> None:
         # half of each new step's fall rate: one noisy step (2 cm range noise over a 0.2 s step
         # is 0.1 m/s) moves the estimate half as much. A range that jumps down (an obstacle
-        # turned into view) reads as a fast approach for a few steps: the safe side.
+        # turned into view) reads as a fast approach for a few steps: the safe side. At the
+        # surface the ranges switch between the lidar and the forward sonar (270 vs 90 degrees
+        # of view): that jump is not motion, and the estimate starts again from the new sensor.
         r = float(h.min_range_m)
-        if math.isfinite(self._last_range_m) and math.isfinite(r) and h.dt_s > 0.0:
+        if h.range_sensor != self._last_sensor:
+            self.closing_mps = 0.0
+        elif math.isfinite(self._last_range_m) and math.isfinite(r) and h.dt_s > 0.0:
             self.closing_mps = 0.5 * self.closing_mps + 0.5 * (self._last_range_m - r) / float(h.dt_s)
-        self._last_range_m = r
+        self._last_range_m, self._last_sensor = r, h.range_sensor
 
     def time_to_collision_s(self, r: float) -> float:
         """Seconds until the closest range r reaches the 0.5 m collision range at the closing speed."""
@@ -411,7 +417,7 @@ class SupervisedPolicy:
                 error = f"{type(err).__name__}: {err}"
             latency = self.clock() - t0
         h = Health(dt_s, action, error, latency, position_cov, float(np.min(np.asarray(obs)[: ob.N_RANGES])),
-                   float(link_age_s), float(context.altitude_m))
+                   float(link_age_s), float(context.altitude_m), range_sensor=context.range_sensor)
         d = self.sup.step(h)
         self._log_new()
         a = self._bba(obs, context) if d.mode == Mode.BBA else d.action

@@ -122,9 +122,12 @@ def run_trial(policy_spec: str, scenario: str, task: str, trial_seed: int, local
         if term or trunc:
             break
     flown = {}
+    end = end_reason(info, bool(trunc), obs_mod.scale_action(action), float(np.min(last_obs[: obs_mod.N_RANGES])))
     if supervisor is not None:
         flown = {"policy_steps": int(policy.sup.steps_in_mode.get("policy", 0)),
                  "handovers": sum(s.to_mode == "bba" for s in policy.switches)}
+        if not info["arrived"]:
+            end += f", {policy.mode} flying"
     return TrialResult(
         success=bool(info["arrived"]),
         collision=bool(info["collided"]),
@@ -133,7 +136,7 @@ def run_trial(policy_spec: str, scenario: str, task: str, trial_seed: int, local
         t_water_s=float(info["t_water_s"]),
         steps=env.steps,
         trajectory_m=np.array(traj),
-        end=end_reason(info, bool(trunc), obs_mod.scale_action(action), float(np.min(last_obs[: obs_mod.N_RANGES]))),
+        end=end,
         **flown,
     )
 
