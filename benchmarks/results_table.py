@@ -135,9 +135,6 @@ def main() -> int:
                     help="which localization modes get a section (default both)")
     args = ap.parse_args()
     PLOTS.mkdir(parents=True, exist_ok=True)
-    bundled_runs = [f"bundled:{d.name}" for d in sorted(BUNDLED.iterdir()) if (d / "progress.csv").exists()]
-    subprocess.run([*HUAUV, "plot-training", *bundled_runs, "--out", str(PLOTS / "training.png"),
-                    "--title", "bundled policies: learning curves (progress.csv)"], cwd=ROOT, check=True)
     sections = []
     all_rows = []
     for loc in ("ekf", "truth") if args.localization == "both" else (args.localization,):
@@ -179,6 +176,11 @@ def main() -> int:
             "<details><summary>JSON per row</summary>\n\n```json\n"
             + "\n".join(json.dumps(r) for r in rows) + f"\n```\n</details>\n\n{plots}\n"
         )
+    # Drawn after the rows: the plot is a tracked file, and writing it first made every row run
+    # in this call record commit_modified: true.
+    bundled_runs = [f"bundled:{d.name}" for d in sorted(BUNDLED.iterdir()) if (d / "progress.csv").exists()]
+    subprocess.run([*HUAUV, "plot-training", *bundled_runs, "--out", str(PLOTS / "training.png"),
+                    "--title", "bundled policies: learning curves (progress.csv)"], cwd=ROOT, check=True)
     trials = sorted({r["trials"] for r in all_rows})
     seeds = sorted({r["seed"] for r in all_rows})
     commits = sorted({f"{r.get('commit') or 'unknown'}"[:12] + (" (modified tree)" if r.get("commit_modified") else "")
