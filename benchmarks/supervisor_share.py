@@ -1,6 +1,8 @@
 """Who flies under the supervisor: for each policy, scenario and task, `huauv eval --supervised`
-with the supervisor's collision rule as it is and as it was (distance alone, 0.8 m in, 1.1 m
-clear: `collision_floor_m=0.8 collision_ttc_s=0`), side by side. Prints a markdown table of
+with the supervisor's collision rule as it is and as it was, side by side: distance alone (0.8 m
+in, 1.1 m clear: `collision_floor_m=0.8 collision_ttc_s=0`), the time to collision with the
+hand-back judged on the one-step closing speed (`handback_window_s=0 handback_range_m=0.8`), and
+now, the hand-back judged over a 2 s window. Prints a markdown table of
 successes, collisions and the learned policy's share of the steps; every cell is a row the
 command computed (docs/supervisor.md quotes its output).
 
@@ -25,7 +27,8 @@ sys.path.insert(0, str(ROOT))
 
 RULES = {
     "distance alone (before)": ("collision_floor_m=0.8", "collision_ttc_s=0"),
-    "time to collision (now)": (),
+    "time to collision, one-step hand-back": ("handback_window_s=0", "handback_range_m=0.8"),
+    "time to collision, 2 s window hand-back (now)": (),
 }
 
 

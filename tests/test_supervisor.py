@@ -168,22 +168,51 @@ def test_a_range_jump_at_the_sensor_switch_is_not_motion():
 
 
 def test_collision_hand_back_needs_room_for_recover_s():
+    one_step = SupervisorParams(handback_window_s=0.0, handback_range_m=0.8)  # the rule of session 8
+    # backing off to 0.9 m and staying after an approach at 0.5 m/s
+    for params, wait in ((one_step, 0), (P, 4)):
+        sup = Supervisor(params)
+        modes(sup, [h(rng=r) for r in APPROACH])
+        assert sup.mode == Mode.BBA
+        got = modes(sup, [h(rng=0.9)] * (RECOVER_STEPS + wait + 1))
+        assert got == ["bba"] * (RECOVER_STEPS + wait) + ["policy"]
+    # the window rule waits 4 steps more: the approach is still in its 2 s, and the least-squares
+    # fall over it must first drop to (0.9 - 0.5) m / (2 x 1.5 s) = 0.133 m/s
     sup = Supervisor()
-    modes(sup, [h(rng=r) for r in APPROACH])
-    assert sup.mode == Mode.BBA
-    # backing off to 0.9 m and staying: opening, then still, so the time to collision is infinite
-    got = modes(sup, [h(rng=0.9)] * (RECOVER_STEPS + 1))
-    assert got == ["bba"] * RECOVER_STEPS + ["policy"]
+    modes(sup, [h(rng=r) for r in APPROACH] + [h(rng=0.9)] * 4)
+    assert sup.window_closing_mps() > 0.4 / 3.0
+    sup.step(h(rng=0.9))
+    assert 0.0 < sup.window_closing_mps() <= 0.4 / 3.0
 
     # inside collision_clear_m, closing in at 2.1 s from 0.5 m is no fault (> 1.5 s) but no room
-    # either (< twice 1.5 s): the clear run starts again after it
-    sup = Supervisor()
-    modes(sup, [h(rng=0.55)])
-    seq = [h(rng=0.9)] * 5 + [h(rng=0.86), h(rng=0.82)] + [h(rng=0.82)] * (RECOVER_STEPS + 1)
-    ds = [sup.step(x) for x in seq]
-    assert not any(d.faults for d in ds)
-    assert sup.closing_mps < 0.1  # still at 0.82 m: the closing speed decays
-    assert [str(d.mode) for d in ds] == ["bba"] * (7 + RECOVER_STEPS) + ["policy"]
+    # either (< twice 1.5 s): the clear run starts again after it. The window rule waits 3 steps
+    # more: the floor fault's 0.55 m (under handback_range_m) is in its 2 s until step 10
+    for params, wait in ((one_step, 0), (P, 3)):
+        sup = Supervisor(params)
+        modes(sup, [h(rng=0.55)])
+        seq = [h(rng=0.9)] * 5 + [h(rng=0.86), h(rng=0.82)] + [h(rng=0.82)] * (RECOVER_STEPS + wait + 1)
+        ds = [sup.step(x) for x in seq]
+        assert not any(d.faults for d in ds)
+        assert sup.closing_mps < 0.1  # still at 0.82 m: the closing speed decays
+        assert [str(d.mode) for d in ds] == ["bba"] * (7 + RECOVER_STEPS + wait) + ["policy"]
+
+
+def test_hand_back_beside_a_wall_the_bba_follows():
+    # after a floor fault the BBA follows a wall at 0.65 m (its corridor), 2 cm of range noise:
+    # the one-step closing speed reads the noise as motion (about 0.1 m/s, 1.5 s from 0.5 m)
+    # and never hands back; over the 2 s window the wall is still, so the policy flies again once
+    # the 0.55 m has left the window (11 steps) and every check has been clear for recover_s
+    noise = np.random.default_rng(0).normal(0.0, 0.02, 60)
+    seq = [h(rng=0.55)] + [h(rng=0.65 + e) for e in noise]
+    window = Supervisor()
+    got = modes(window, seq)
+    assert got.index("policy") == 11 + RECOVER_STEPS
+    assert abs(window.window_closing_mps()) < 0.03
+    one_step = Supervisor(SupervisorParams(handback_window_s=0.0, handback_range_m=0.8))
+    assert "policy" not in modes(one_step, seq)
+    # and not where the wall is closer than handback_range_m (0.6 m): the BBA keeps flying
+    close = Supervisor()
+    assert "policy" not in modes(close, [h(rng=0.55)] + [h(rng=0.59 + 0.3 * e) for e in noise])
 
 
 def test_distance_alone_is_the_rule_before_with_ttc_0():

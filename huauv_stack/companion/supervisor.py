@@ -70,6 +70,12 @@ class SupervisorParams:
         1.5, "s", 0.0, 30.0, "imminent when the closing speed would bring the closest range to 0.5 m within this "
         "(0: distance alone)")
     collision_clear_m: float = param(1.1, "m", 0.5, 10.0, "closest range above this counts as clear")
+    handback_range_m: float = param(
+        0.6, "m", 0.5, 10.0, "back to the policy below collision_clear_m: every closest range of the last "
+        "handback_window_s above this (and collision_floor_m), and twice collision_ttc_s to go")
+    handback_window_s: float = param(
+        2.0, "s", 0.0, 10.0, "the hand-back judges the closing speed over this window (least squares; 0: "
+        "the one-step speed of collision_imminent, and no imminent fault)")
     link_stale_s: float = param(0.6, "s", 0.05, 10.0, "telemetry older than this: stale, the BBA flies")
     link_lost_s: float = param(1.5, "s", 0.1, 60.0, "no telemetry for this long: lost link failsafe")
     lost_hold_s: float = param(2.0, "s", 0.0, 120.0, "on a lost link, hold this long before surfacing")
@@ -82,7 +88,7 @@ class SupervisorParams:
     def __post_init__(self) -> None:
         validate(self)
         pairs = (("position_sigma_clear_m", "max_position_sigma_m"), ("collision_floor_m", "collision_range_m"),
-                 ("collision_range_m", "collision_clear_m"),
+                 ("collision_range_m", "collision_clear_m"), ("handback_range_m", "collision_clear_m"),
                  ("link_stale_s", "link_lost_s"))
         for low, high in pairs:
             if not getattr(self, low) <= getattr(self, high):
@@ -214,6 +220,7 @@ class Supervisor:
         self._last_range_m = math.nan
         self._last_sensor = ""
         self.closing_mps = 0.0  # the closest range's smoothed fall per second (> 0: closing in)
+        self._recent: list[tuple[float, float]] = []  # (t_s, closest range) over the last recover_s, one sensor
 
     # -- transitions -----------------------------------------------------------------------
     def _switch(self, to: Mode, reasons) -> None:
@@ -307,13 +314,24 @@ class Supervisor:
         if self.mode == Mode.POLICY and faults:
             self._switch(Mode.BBA, faults)
         elif self.mode == Mode.BBA and self.have_policy and not self.latched:
-            # hysteresis on both: closer than collision_clear_m the way back needs twice the
-            # time to collision that would have made it imminent
-            # (collision_ttc_s 0: distance alone, the rule before the time to collision)
-            room = h.min_range_m >= p.collision_clear_m or (
-                p.collision_ttc_s > 0.0 and h.min_range_m >= p.collision_range_m
-                and self.time_to_collision_s(h.min_range_m) >= 2 * p.collision_ttc_s)
-            clear = not faults and h.policy_asked and sigma <= p.position_sigma_clear_m and room
+            # hysteresis on both: closer than collision_clear_m the way back needs every range of
+            # the last handback_window_s above handback_range_m and twice the time to collision that
+            # would have made it imminent, at the closing speed over that window: the one-step speed
+            # of collision_imminent reads the noise of the ranges the BBA itself flies by as
+            # motion (handback_window_s 0: that speed, and no imminent fault, the rule of session 8).
+            # collision_ttc_s 0: distance alone, the rule before the time to collision
+            r = h.min_range_m
+            if p.handback_window_s > 0.0:
+                closing, ranges = self.window_closing_mps(), [x for _, x in self._recent]
+                blocking = [f for f in faults if not f.startswith("collision_imminent")]
+            else:
+                closing, ranges, blocking = self.closing_mps, [r], faults
+            ttc = (r - ob.COLLISION_RANGE_M) / closing if closing > 0.0 else math.inf
+            room = r >= p.collision_clear_m or (
+                p.collision_ttc_s > 0.0 and bool(ranges)
+                and min(ranges) >= max(p.handback_range_m, p.collision_floor_m)
+                and ttc >= 2 * p.collision_ttc_s)
+            clear = not blocking and h.policy_asked and sigma <= p.position_sigma_clear_m and room
             if not clear:
                 self._clear_since = None
             else:
@@ -332,9 +350,23 @@ class Supervisor:
         r = float(h.min_range_m)
         if h.range_sensor != self._last_sensor:
             self.closing_mps = 0.0
+            self._recent = []
         elif math.isfinite(self._last_range_m) and math.isfinite(r) and h.dt_s > 0.0:
             self.closing_mps = 0.5 * self.closing_mps + 0.5 * (self._last_range_m - r) / float(h.dt_s)
         self._last_range_m, self._last_sensor = r, h.range_sensor
+        if math.isfinite(r):
+            self._recent.append((self.t_s, r))
+        self._recent = [(t, x) for t, x in self._recent if self.t_s - t <= self.p.handback_window_s + 1e-9]
+
+    def window_closing_mps(self) -> float:
+        """The closest range's fall per second over the last handback_window_s (least squares; 0
+        with fewer than 3 ranges). Over 10 steps the 2 cm range noise is a few mm/s, where the
+        one-step estimate reads it as 0.1 m/s: a BBA following a wall at 0.65 m looks still, as it is."""
+        if len(self._recent) < 3:
+            return 0.0
+        t, r = np.array(self._recent).T
+        t = t - t.mean()
+        return float(-(t @ (r - r.mean())) / (t @ t)) if t @ t > 0.0 else 0.0
 
     def time_to_collision_s(self, r: float) -> float:
         """Seconds until the closest range r reaches the 0.5 m collision range at the closing speed."""
