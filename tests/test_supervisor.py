@@ -436,3 +436,14 @@ def test_supervisor_imports_without_torch_mujoco_or_gymnasium():
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
                        cwd=Path(__file__).resolve().parents[1])
     assert r.returncode == 0, r.stderr
+
+
+def test_a_second_hand_over_waits_recover_s_again():
+    # a clear run that ended in a hand-back must not count for the next one: the policy faults
+    # once after flying again, and the BBA keeps the vehicle for recover_s, not one step
+    sup = Supervisor()
+    first = modes(sup, [h(rng=0.55)] + [h(rng=3.0)] * (RECOVER_STEPS + 1))
+    assert first[-1] == "policy"
+    bad = np.full(3, np.nan, dtype=np.float32)
+    again = modes(sup, [h(action=bad)] + [h(rng=3.0)] * (RECOVER_STEPS + 1))
+    assert again == ["bba"] * (RECOVER_STEPS + 1) + ["policy"]

@@ -227,6 +227,7 @@ class Supervisor:
         if to != self.mode:
             self.switches.append(Switch(self._step_index, self.t_s, self.mode.value, to.value, tuple(reasons)))
             self.mode = to
+            self._clear_since = None  # a clear run counts from the mode it clears
 
     def step(self, h: Health) -> Decision:
         """Step k (0-based) is at t_s = the sum of dt_s of steps 1..k (the first dt_s is ignored)."""
