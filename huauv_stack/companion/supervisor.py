@@ -29,11 +29,13 @@ Checks, every step with an observation (a fault switches policy -> bba at once):
 And `link_age_s > link_lost_s` (no telemetry at all) starts the failsafe from any mode.
 
 Hysteresis: back from bba to policy only when every check has been clear for `recover_s`, where
-clear is stricter than "no fault": the position sigma below `position_sigma_clear_m` and the
-closest range above `collision_clear_m` (or above `collision_range_m` with twice `collision_ttc_s`
-to go). A policy that faults (invalid or late) in
-`max_policy_faults` separate episodes is latched off for the rest of the mission. When the link
-comes back after a failsafe, the BBA flies first (and the policy after `recover_s` clear).
+clear is stricter than "no fault" on the estimate: the position sigma below
+`position_sigma_clear_m`; and the closest range above `collision_clear_m`, or every closest range
+of the last `handback_window_s` above `handback_range_m` with twice `collision_ttc_s` to go at the
+closing speed over that window (a least-squares fit; the one-step speed of collision_imminent,
+which reads 2 cm of range noise as 0.1 m/s, is not asked there). A policy that faults (invalid or
+late) in `max_policy_faults` separate episodes is latched off for the rest of the mission. When the
+link comes back after a failsafe, the BBA flies first (and the policy after `recover_s` clear).
 
 Every switch is recorded (`Supervisor.switches`: step, time, from, to, reasons). `step` is the
 navigation step (a tick with an observation; a failsafe tick counts as the step it waits for),
@@ -220,7 +222,7 @@ class Supervisor:
         self._last_range_m = math.nan
         self._last_sensor = ""
         self.closing_mps = 0.0  # the closest range's smoothed fall per second (> 0: closing in)
-        self._recent: list[tuple[float, float]] = []  # (t_s, closest range) over the last recover_s, one sensor
+        self._recent: list[tuple[float, float]] = []  # (t_s, closest range) over the last handback_window_s, one sensor
 
     # -- transitions -----------------------------------------------------------------------
     def _switch(self, to: Mode, reasons) -> None:
@@ -319,7 +321,7 @@ class Supervisor:
             # the last handback_window_s above handback_range_m and twice the time to collision that
             # would have made it imminent, at the closing speed over that window: the one-step speed
             # of collision_imminent reads the noise of the ranges the BBA itself flies by as
-            # motion (handback_window_s 0: that speed, and no imminent fault, the rule of session 8).
+            # motion (handback_window_s 0: that speed, and no imminent fault, the rule before).
             # collision_ttc_s 0: distance alone, the rule before the time to collision
             r = h.min_range_m
             if p.handback_window_s > 0.0:
