@@ -100,6 +100,11 @@ def kept_rows(page: Path, fresh: set[str]) -> dict[str, list[str]]:
     return rows
 
 
+def same_settings(page: str, trials: int, test_scenarios: int) -> bool:
+    """Whether an earlier page of this command was made with these --trials and test slice."""
+    return f"successes out of {trials};" in page and f"suite's {test_scenarios} scenarios" in page
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("selections", nargs="+", type=Path, help="select_checkpoint.py --json files")
@@ -115,6 +120,10 @@ def main() -> int:
     cache = json.loads(args.cache.read_text()) if args.cache and args.cache.exists() else ({} if args.cache else None)
     test_files = write_suite_scenarios("test", Path(tempfile.mkdtemp(prefix="huauv-seeds-")),
                                        args.test_scenarios)
+    fresh = {p.stem for p in args.selections}
+    kept = kept_rows(args.keep_from, fresh) if args.keep_from else {}
+    if kept and not same_settings(args.keep_from.read_text(), args.trials, len(test_files)):
+        ap.error(f"--keep-from {args.keep_from}: its rows were made with other --trials or another test slice")
     header = f"| policy | seed run | snapshot | {' | '.join(COLS)} |"
     lines = [header, "|" + " --- |" * (3 + len(COLS))]
     t0 = time.perf_counter()
@@ -122,14 +131,6 @@ def main() -> int:
         r = evaluate(name, args.trials, test_files, args.workers, cache, args.cache)
         lines.append(f"| {name} | - | - | " + " | ".join(fmt(r[c]) for c in COLS) + " |")
         print(lines[-1], flush=True)
-    fresh = {p.stem for p in args.selections}
-    kept = kept_rows(args.keep_from, fresh) if args.keep_from else {}
-    if kept:
-        old_page = args.keep_from.read_text()
-        same = (f"successes out of {args.trials};" in old_page
-                and f"test suite's {len(test_files)} scenarios" in old_page)
-        if not same:
-            ap.error(f"--keep-from {args.keep_from}: its rows were made with other --trials or another test slice")
     order = list(dict.fromkeys([*kept, *fresh])) if kept else [p.stem for p in args.selections]
     by_stem = {p.stem: p for p in args.selections}
     for stem in order:

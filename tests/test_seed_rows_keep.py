@@ -41,3 +41,9 @@ def test_never_keeps_a_bba_or_a_retrained_algorithm(tmp_path):
     page.write_text(PAGE)
     kept = seed_rows.kept_rows(page, fresh={"td3-lstm", "ddpg-mlp"})
     assert kept == {}
+
+
+def test_the_settings_check_reads_the_page_as_the_command_writes_it():
+    assert seed_rows.same_settings(PAGE.replace("test suite's", "`test` suite's"), 30, 60)
+    assert not seed_rows.same_settings(PAGE, 100, 60)
+    assert not seed_rows.same_settings(PAGE, 30, 10)
