@@ -1,8 +1,8 @@
 """Who flies under the supervisor: for each policy, scenario and task, `huauv eval --supervised`
-with the supervisor's collision rule as it is and as it was, side by side: distance alone (0.8 m
-in, 1.1 m clear: `collision_floor_m=0.8 collision_ttc_s=0`), the time to collision with the
-hand-back judged on the one-step closing speed (`handback_window_s=0 handback_range_m=0.8`), and
-now, the hand-back judged over a 2 s window. Prints a markdown table of
+with the supervisor's collision rule as it is, as it was, and as it could be, side by side:
+distance alone (0.8 m in, 1.1 m clear: `collision_floor_m=0.8 collision_ttc_s=0`), the time to
+collision (the default), and the time to collision with the hand-back judged over a 2 s window
+down to 0.6 m (`handback_window_s=2 handback_range_m=0.6`; not the default, docs/supervisor.md). Prints a markdown table of
 successes, collisions and the learned policy's share of the steps; every cell is a row the
 command computed (docs/supervisor.md quotes its output).
 
@@ -27,8 +27,8 @@ sys.path.insert(0, str(ROOT))
 
 RULES = {
     "distance alone (before)": ("collision_floor_m=0.8", "collision_ttc_s=0"),
-    "time to collision, one-step hand-back": ("handback_window_s=0", "handback_range_m=0.8"),
-    "time to collision, 2 s window hand-back (now)": (),
+    "time to collision (the default)": (),
+    "and the hand-back over a 2 s window at 0.6 m": ("handback_window_s=2", "handback_range_m=0.6"),
 }
 
 

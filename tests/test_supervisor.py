@@ -136,6 +136,8 @@ def test_passing_an_obstacle_inside_the_collision_range_without_closing_in_is_no
     assert abs(sup.closing_mps) < 0.15
 
 
+# the hand-back over a 2 s window at 0.6 m (not the default: docs/supervisor.md)
+WINDOW = SupervisorParams(handback_window_s=2.0, handback_range_m=0.6)
 APPROACH = (1.2, 1.1, 1.0, 0.9, 0.8, 0.7)  # 0.5 m/s towards a wall: 0.1 m per 0.2 s step
 
 
@@ -168,9 +170,9 @@ def test_a_range_jump_at_the_sensor_switch_is_not_motion():
 
 
 def test_collision_hand_back_needs_room_for_recover_s():
-    one_step = SupervisorParams(handback_window_s=0.0, handback_range_m=0.8)  # the rule of session 8
+    one_step = P  # the default: the one-step closing speed, 0.8 m
     # backing off to 0.9 m and staying after an approach at 0.5 m/s
-    for params, wait in ((one_step, 0), (P, 4)):
+    for params, wait in ((one_step, 0), (WINDOW, 4)):
         sup = Supervisor(params)
         modes(sup, [h(rng=r) for r in APPROACH])
         assert sup.mode == Mode.BBA
@@ -178,7 +180,7 @@ def test_collision_hand_back_needs_room_for_recover_s():
         assert got == ["bba"] * (RECOVER_STEPS + wait) + ["policy"]
     # the window rule waits 4 steps more: the approach is still in its 2 s, and the least-squares
     # fall over it must first drop to (0.9 - 0.5) m / (2 x 1.5 s) = 0.133 m/s
-    sup = Supervisor()
+    sup = Supervisor(WINDOW)
     modes(sup, [h(rng=r) for r in APPROACH] + [h(rng=0.9)] * 4)
     assert sup.window_closing_mps() > 0.4 / 3.0
     sup.step(h(rng=0.9))
@@ -187,7 +189,7 @@ def test_collision_hand_back_needs_room_for_recover_s():
     # inside collision_clear_m, closing in at 2.1 s from 0.5 m is no fault (> 1.5 s) but no room
     # either (< twice 1.5 s): the clear run starts again after it. The window rule waits 3 steps
     # more: the floor fault's 0.55 m (under handback_range_m) is in its 2 s until step 10
-    for params, wait in ((one_step, 0), (P, 3)):
+    for params, wait in ((one_step, 0), (WINDOW, 3)):
         sup = Supervisor(params)
         modes(sup, [h(rng=0.55)])
         seq = [h(rng=0.9)] * 5 + [h(rng=0.86), h(rng=0.82)] + [h(rng=0.82)] * (RECOVER_STEPS + wait + 1)
@@ -204,14 +206,14 @@ def test_hand_back_beside_a_wall_the_bba_follows():
     # the 0.55 m has left the window (11 steps) and every check has been clear for recover_s
     noise = np.random.default_rng(0).normal(0.0, 0.02, 60)
     seq = [h(rng=0.55)] + [h(rng=0.65 + e) for e in noise]
-    window = Supervisor()
+    window = Supervisor(WINDOW)
     got = modes(window, seq)
     assert got.index("policy") == 11 + RECOVER_STEPS
     assert abs(window.window_closing_mps()) < 0.03
-    one_step = Supervisor(SupervisorParams(handback_window_s=0.0, handback_range_m=0.8))
+    one_step = Supervisor()
     assert "policy" not in modes(one_step, seq)
-    # and not where the wall is closer than handback_range_m (0.6 m): the BBA keeps flying
-    close = Supervisor()
+    # and not where the wall is closer than handback_range_m: the BBA keeps flying
+    close = Supervisor(WINDOW)
     assert "policy" not in modes(close, [h(rng=0.55)] + [h(rng=0.59 + 0.3 * e) for e in noise])
 
 

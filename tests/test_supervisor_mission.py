@@ -193,3 +193,25 @@ def test_bba_alone_under_the_supervisor_is_the_bba(bba_time):
     r = mission("air-water", sp)
     assert set(r["modes"]) == {str(Mode.BBA)} and not sp.switches
     assert r["info"]["arrived"] and r["t_s"] == pytest.approx(bba_time["air-water"])
+
+
+def test_window_hand_back_beside_the_column_is_why_it_is_not_the_default(goal_policy):
+    # the mission of test_late_policy_hands_over_and_comes_back. The go-to-goal policy has no
+    # obstacle avoidance: the default hands it the vehicle back only past the column; the 2 s
+    # window at 0.6 m hands it back beside the column, it steers into it, and the floor's 0.1 m
+    # to the collision range is too little for the BBA to stop it (without the late steps the
+    # same policy gets through with a second hand-over: it is a matter of where it is handed back)
+    window = SupervisorParams(handback_window_s=2.0, handback_range_m=0.6)
+    runs = {}
+    for name, params in (("default", P), ("window", window)):
+        faulty = FaultyPolicy(load_policy(goal_policy), "late", after=5, duration=3, late_s=0.15)
+        sp = SupervisedPolicy(faulty, params)
+        runs[name] = (mission("air-water", sp), sp.switches)
+    r, s = runs["default"]
+    assert r["info"]["arrived"] and not r["info"]["collided"]
+    r, s = runs["window"]
+    backs = [x for x in s if x.to_mode == "policy"]
+    assert r["info"]["collided"] and backs
+    last = [x for x in s if x.to_mode == "bba"][-1]
+    assert last.reasons[0].startswith("collision_imminent") and last.step > backs[0].step
+    assert r["steps"] - last.step <= 5  # the contact comes within a second of the last hand-over

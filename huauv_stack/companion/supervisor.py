@@ -30,12 +30,15 @@ And `link_age_s > link_lost_s` (no telemetry at all) starts the failsafe from an
 
 Hysteresis: back from bba to policy only when every check has been clear for `recover_s`, where
 clear is stricter than "no fault" on the estimate: the position sigma below
-`position_sigma_clear_m`; and the closest range above `collision_clear_m`, or every closest range
-of the last `handback_window_s` above `handback_range_m` with twice `collision_ttc_s` to go at the
-closing speed over that window (a least-squares fit; the one-step speed of collision_imminent,
-which reads 2 cm of range noise as 0.1 m/s, is not asked there). A policy that faults (invalid or
-late) in `max_policy_faults` separate episodes is latched off for the rest of the mission. When the
-link comes back after a failsafe, the BBA flies first (and the policy after `recover_s` clear).
+`position_sigma_clear_m`; and the closest range above `collision_clear_m`, or above
+`handback_range_m` with twice `collision_ttc_s` to go and no imminent fault. With
+`handback_window_s` > 0 the closing speed of that test is fitted over the window (least squares;
+the one-step speed reads 2 cm of range noise as 0.1 m/s) and every range of the window must be
+above `handback_range_m`: more of the flight to the policy, but a policy handed the vehicle at
+0.6 m beside an obstacle can steer into it faster than the floor can take it back
+(docs/supervisor.md). A policy that faults (invalid or late) in `max_policy_faults` separate
+episodes is latched off for the rest of the mission. When the link comes back after a failsafe,
+the BBA flies first (and the policy after `recover_s` clear).
 
 Every switch is recorded (`Supervisor.switches`: step, time, from, to, reasons). `step` is the
 navigation step (a tick with an observation; a failsafe tick counts as the step it waits for),
@@ -73,11 +76,11 @@ class SupervisorParams:
         "(0: distance alone)")
     collision_clear_m: float = param(1.1, "m", 0.5, 10.0, "closest range above this counts as clear")
     handback_range_m: float = param(
-        0.6, "m", 0.5, 10.0, "back to the policy below collision_clear_m: every closest range of the last "
+        0.8, "m", 0.5, 10.0, "back to the policy below collision_clear_m: every closest range of the last "
         "handback_window_s above this (and collision_floor_m), and twice collision_ttc_s to go")
     handback_window_s: float = param(
-        2.0, "s", 0.0, 10.0, "the hand-back judges the closing speed over this window (least squares; 0: "
-        "the one-step speed of collision_imminent, and no imminent fault)")
+        0.0, "s", 0.0, 10.0, "> 0: the hand-back judges the closing speed over this window (least squares) "
+        "and not the imminent faults; 0: the one-step speed of collision_imminent, and no imminent fault")
     link_stale_s: float = param(0.6, "s", 0.05, 10.0, "telemetry older than this: stale, the BBA flies")
     link_lost_s: float = param(1.5, "s", 0.1, 60.0, "no telemetry for this long: lost link failsafe")
     lost_hold_s: float = param(2.0, "s", 0.0, 120.0, "on a lost link, hold this long before surfacing")
@@ -317,11 +320,11 @@ class Supervisor:
         if self.mode == Mode.POLICY and faults:
             self._switch(Mode.BBA, faults)
         elif self.mode == Mode.BBA and self.have_policy and not self.latched:
-            # hysteresis on both: closer than collision_clear_m the way back needs every range of
-            # the last handback_window_s above handback_range_m and twice the time to collision that
-            # would have made it imminent, at the closing speed over that window: the one-step speed
-            # of collision_imminent reads the noise of the ranges the BBA itself flies by as
-            # motion (handback_window_s 0: that speed, and no imminent fault, the rule before).
+            # hysteresis on both: closer than collision_clear_m the way back needs handback_range_m
+            # and twice the time to collision that would have made it imminent. handback_window_s
+            # > 0: at the closing speed fitted over that window, every range of it above
+            # handback_range_m (the one-step speed reads the noise of the ranges the BBA itself
+            # flies by as motion); 0: the one-step speed and no imminent fault.
             # collision_ttc_s 0: distance alone, the rule before the time to collision
             r = h.min_range_m
             if p.handback_window_s > 0.0:
