@@ -131,7 +131,7 @@ def main() -> int:
         r = evaluate(name, args.trials, test_files, args.workers, cache, args.cache)
         lines.append(f"| {name} | - | - | " + " | ".join(fmt(r[c]) for c in COLS) + " |")
         print(lines[-1], flush=True)
-    order = list(dict.fromkeys([*kept, *fresh])) if kept else [p.stem for p in args.selections]
+    order = list(dict.fromkeys([*kept, *(p.stem for p in args.selections)]))
     by_stem = {p.stem: p for p in args.selections}
     for stem in order:
         if stem in kept:
