@@ -1,6 +1,7 @@
 """How fast a run's critic grows: the actor's mean Q (-actor_loss of progress.csv) at every
 EVERY-th episode, for each run folder given, beside the bound no return can exceed
-(100 / (1 - gamma) for the binary reward). Used for the -paper MLP probe (docs/results_paper.md).
+(100 / (1 - gamma) for the binary reward) and the rolling training success at episode UPTO.
+Used for the -paper MLP probe (docs/results_paper.md).
 
     .venv/bin/python benchmarks/critic_growth.py RUN [RUN ...] [--every 50] [--upto 350]
 """
@@ -17,6 +18,13 @@ def mean_q(run: Path) -> dict[int, float]:
     """{episode: the actor's mean Q} of the episodes with a logged actor loss."""
     with open(run / "progress.csv", newline="") as f:
         return {int(r["episode"]): -float(r["actor_loss"]) for r in csv.DictReader(f) if r.get("actor_loss")}
+
+
+def success_at(run: Path, episode: int) -> str:
+    """The rolling (100-episode) training success at `episode`, '-' where the run is shorter."""
+    with open(run / "progress.csv", newline="") as f:
+        rate = {int(r["episode"]): float(r["success_rate"]) for r in csv.DictReader(f)}
+    return f"{100 * rate[episode]:.0f} %" if episode in rate else "-"
 
 
 def near(q: dict[int, float], episode: int) -> str:
@@ -39,15 +47,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--upto", type=int, default=350)
     a = p.parse_args(argv)
     episodes = list(range(a.every, a.upto + 1, a.every))
-    print("| run | critics | precision | " + " | ".join(f"ep {e}" for e in episodes) + " | bound |")
-    print("| --- " * (4 + len(episodes)) + "|")
+    print("| run | critics | tau | precision | " + " | ".join(f"ep {e}" for e in episodes)
+          + f" | bound | training success at ep {a.upto} |")
+    print("| --- " * (6 + len(episodes)) + "|")
     for run in a.runs:
         cfg_file = run / ("run_config.json" if (run / "run_config.json").exists() else "config.json")
         cfg = json.loads(cfg_file.read_text())
         q = mean_q(run)
         bound = 100.0 / (1.0 - cfg["config"]["gamma"])
-        print(f"| {run.name} | {critics(cfg)} | {cfg.get('train_precision')} | "
-              + " | ".join(near(q, e) for e in episodes) + f" | {bound:,.0f} |")
+        print(f"| {run.name} | {critics(cfg)} | {cfg['config']['tau']:g} | {cfg.get('train_precision')} | "
+              + " | ".join(near(q, e) for e in episodes) + f" | {bound:,.0f} | {success_at(run, a.upto)} |")
     return 0
 
 

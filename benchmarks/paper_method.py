@@ -103,11 +103,13 @@ def probe_section() -> str:
     return f"""## Why the MLP baselines' critics grow: a probe
 
 sac-mlp-paper was started with the MLP recipe (benchmarks/recipes/paper_mlp.toml) and stopped at
-episode 362 when its critic grew as ddpg-mlp-paper's had; two short runs then changed one thing
-each: the training precision (`precision = "float32"`; the MLPs train in bf16 by default, the
-LSTMs in float32) and the number of critics (`n_critics = 2`, standard SAC). Each run's
+episode 362 when its critic grew as ddpg-mlp-paper's had; short runs then changed one thing each:
+the training precision (`precision = "float32"`; the MLPs train in bf16 by default, the LSTMs in
+float32), the number of critics (`n_critics = 2`, standard SAC) and the target networks' update
+rate (`tau = 0.001` against 0.005; the issue names the target-update rate as machinery the paper
+leaves open; this one ran with `--episodes 350`, the others were stopped). Each run's
 progress.csv, config.json and train.toml are in benchmarks/paper_mlp_probe/. The actor's mean Q
-(-actor_loss) by episode:
+(-actor_loss) by episode, and the rolling training success:
 
 ```
 $ {shown}
@@ -115,10 +117,14 @@ $ {shown}
 ```
 
 Precision is not the cause: float32 grows as bf16 does. Two critics slow the growth about
-threefold by episode 200 and do not stop it, while the LSTM agent's Q stays near the value of its
-returns. What the MLPs have that the LSTMs do not is the raw observation at the first layer
-(ranges up to 10 m, the target distance up to 30 m; the LSTM's features are bounded): a likely
-next probe, not yet run. sac-mlp-paper has no row here for that reason.
+threefold by episode 200 and do not stop it. The observation is not it either: every agent sees
+it normalised to [-1, 1] from the observation space's bounds (huauv_stack/learn/agents/base.py),
+the MLPs as the LSTMs. The slower target does most: tau 0.001 grows the critic about ninefold
+less by episode 350 (316 against 2,966) and trains to 47 % success where tau 0.005 is at 11 %,
+but its Q still rises about 60 per 50 episodes, far above what its returns are worth, where the
+LSTM agent's Q stays near them. A full 1500-episode sac-mlp-paper with tau 0.001 (and two critics)
+is the next run, not yet made (about two hours on one core); sac-mlp-paper has no row here for
+that reason.
 """
 
 
