@@ -2,9 +2,9 @@
 with the supervisor's collision rule as it is, as it was, and as it could be, side by side:
 distance alone (0.8 m in, 1.1 m clear: `collision_floor_m=0.8 collision_ttc_s=0`), the time to
 collision (the default), and the time to collision with the hand-back judged over a 2 s window
-down to 0.6 m (`handback_window_s=2 handback_range_m=0.6`; not the default, docs/supervisor.md). Prints a markdown table of
-successes, collisions and the learned policy's share of the steps; every cell is a row the
-command computed (docs/supervisor.md quotes its output).
+down to 0.6 m (`handback_window_s=2 handback_range_m=0.6`; not the default, docs/supervisor.md).
+Prints a markdown table of successes, collisions and the learned policy's share of the steps;
+every cell is a row the command computed (docs/supervisor.md quotes its output).
 
     .venv/bin/python benchmarks/supervisor_share.py [--trials 20] [--workers 1]
         [--policies sac-lstm,td3-lstm] [--scenarios env1,env2] [--localization ekf] [--json FILE]
