@@ -47,16 +47,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--upto", type=int, default=350)
     a = p.parse_args(argv)
     episodes = list(range(a.every, a.upto + 1, a.every))
-    print("| run | critics | tau | precision | " + " | ".join(f"ep {e}" for e in episodes)
+    print("| run | algo | critics | tau | precision | " + " | ".join(f"ep {e}" for e in episodes)
           + f" | bound | training success at ep {a.upto} |")
-    print("| --- " * (6 + len(episodes)) + "|")
+    print("| --- " * (7 + len(episodes)) + "|")
     for run in a.runs:
         cfg_file = run / ("run_config.json" if (run / "run_config.json").exists() else "config.json")
         cfg = json.loads(cfg_file.read_text())
         q = mean_q(run)
         bound = 100.0 / (1.0 - cfg["config"]["gamma"])
-        print(f"| {run.name} | {critics(cfg)} | {cfg['config']['tau']:g} | {cfg.get('train_precision')} | "
-              + " | ".join(near(q, e) for e in episodes) + f" | {bound:,.0f} | {success_at(run, a.upto)} |")
+        head = [run.name, cfg["algo"], str(critics(cfg)), f"{cfg['config']['tau']:g}", str(cfg.get("train_precision"))]
+        print("| " + " | ".join(head + [near(q, e) for e in episodes] + [f"{bound:,.0f}", success_at(run, a.upto)])
+              + " |")
     return 0
 
 

@@ -103,13 +103,13 @@ def probe_section() -> str:
     return f"""## Why the MLP baselines' critics grow: a probe
 
 sac-mlp-paper was started with the MLP recipe (benchmarks/recipes/paper_mlp.toml) and stopped at
-episode 362 when its critic grew as ddpg-mlp-paper's had; short runs then changed one thing each:
-the training precision (`precision = "float32"`; the MLPs train in bf16 by default, the LSTMs in
-float32), the number of critics (`n_critics = 2`, standard SAC) and the target networks' update
-rate (`tau = 0.001` against 0.005; the issue names the target-update rate as machinery the paper
-leaves open; this one ran with `--episodes 350`, the others were stopped). Each run's
-progress.csv, config.json and train.toml are in benchmarks/paper_mlp_probe/. The actor's mean Q
-(-actor_loss) by episode, and the rolling training success:
+episode 362 when its critic grew as ddpg-mlp-paper's had; short runs then changed one or two
+things each: the training precision (`precision = "float32"`; the MLPs train in bf16 by default,
+the LSTMs in float32), the number of critics (`n_critics = 2`, standard SAC) and the target
+networks' update rate (`tau = 0.001` against 0.005; the issue names the target-update rate as
+machinery the paper leaves open). The tau runs were made with `--episodes 350`, the others were
+stopped. Each run's progress.csv, config.json and train.toml are in benchmarks/paper_mlp_probe/.
+The actor's mean Q (-actor_loss) by episode, and the rolling training success:
 
 ```
 $ {shown}
@@ -119,12 +119,13 @@ $ {shown}
 Precision is not the cause: float32 grows as bf16 does. Two critics slow the growth about
 threefold by episode 200 and do not stop it. The observation is not it either: every agent sees
 it normalised to [-1, 1] from the observation space's bounds (huauv_stack/learn/agents/base.py),
-the MLPs as the LSTMs. The slower target does most: tau 0.001 grows the critic about ninefold
-less by episode 350 (316 against 2,966) and trains to 47 % success where tau 0.005 is at 11 %,
-but its Q still rises about 60 per 50 episodes, far above what its returns are worth, where the
-LSTM agent's Q stays near them. A full 1500-episode sac-mlp-paper with tau 0.001 (and two critics)
-is the next run, not yet made (about two hours on one core); sac-mlp-paper has no row here for
-that reason.
+the MLPs as the LSTMs. The slower target does most: with tau 0.001 sac-mlp's critic is ninefold
+smaller at episode 350 (316 against 2,966) and trains to 47 % success against 11 %; with two
+critics as well, 87 and 58 %, nearest to the LSTM agent (24 and 77 %); ddpg-mlp with tau 0.001
+226 against 6,664, 17 % against 7 %. In all three Q still rises, slower. Full 1500-episode runs
+with these settings (sac-mlp: two critics and tau 0.001; ddpg-mlp: tau 0.001) are the next step,
+not yet made (one to two hours each on one core); sac-mlp-paper has no row here, and
+ddpg-mlp-paper keeps the paper's tau, for that reason.
 """
 
 
