@@ -329,10 +329,10 @@ class Supervisor:
             r = h.min_range_m
             if p.handback_window_s > 0.0:
                 closing, ranges = self.window_closing_mps(), [x for _, x in self._recent]
-                blocking = [f for f in faults if not f.startswith("collision_imminent")]
+                blocking = [f for f in faults if f != collision]
             else:
                 closing, ranges, blocking = self.closing_mps, [r], faults
-            ttc = (r - ob.COLLISION_RANGE_M) / closing if closing > 0.0 else math.inf
+            ttc = self.time_to_collision_s(r, closing)
             room = r >= p.collision_clear_m or (
                 p.collision_ttc_s > 0.0 and bool(ranges)
                 and min(ranges) >= max(p.handback_range_m, p.collision_floor_m)
@@ -374,9 +374,11 @@ class Supervisor:
         t = t - t.mean()
         return float(-(t @ (r - r.mean())) / (t @ t)) if t @ t > 0.0 else 0.0
 
-    def time_to_collision_s(self, r: float) -> float:
-        """Seconds until the closest range r reaches the 0.5 m collision range at the closing speed."""
-        return (r - ob.COLLISION_RANGE_M) / self.closing_mps if self.closing_mps > 0.0 else math.inf
+    def time_to_collision_s(self, r: float, closing_mps: float | None = None) -> float:
+        """Seconds until the closest range r reaches the 0.5 m collision range at closing_mps
+        (default: the one-step smoothed closing speed)."""
+        v = self.closing_mps if closing_mps is None else closing_mps
+        return (r - ob.COLLISION_RANGE_M) / v if v > 0.0 else math.inf
 
     def _collision(self, r: float) -> str | None:
         p = self.p

@@ -105,17 +105,19 @@ def run_trial(policy_spec: str, scenario: str, task: str, trial_seed: int, local
         if key not in _WORKER_CACHE:
             _WORKER_CACHE[key] = load_nav_policy(policy_spec)
         policy = _WORKER_CACHE[key]
-        fly = policy.act
+
+        def fly(obs, info):
+            return policy.act(obs, nav_context(env, info))
     else:
         policy = _supervised(policy_spec, supervisor)
 
-        def fly(obs, ctx):
-            return policy.act(obs, ctx, position_cov=info["estimate_cov_m2"])
+        def fly(obs, info):  # the estimate's covariance, as the navigator has it from its EKF
+            return policy.act(obs, nav_context(env, info), position_cov=info["estimate_cov_m2"])
     policy.reset()
     obs, info = env.reset(seed=trial_seed)
     traj = [info["position_m"]]
     while True:
-        action = fly(obs, nav_context(env, info))
+        action = fly(obs, info)
         last_obs = obs
         obs, _r, term, trunc, info = env.step(action)
         traj.append(info["position_m"])
