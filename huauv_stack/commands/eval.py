@@ -16,7 +16,7 @@ SUITE_DIR = Path("out") / "suites"  # generated suite scenarios as TOML, one fol
 def add_parser(sub) -> None:
     p = sub.add_parser("eval", help="evaluate a policy over N trials (the paper's protocol)")
     p.add_argument("--policy", default="bba",
-                   help="bba, bba-glide, bundled:NAME, a policy .npz, a run folder (its policy.npz) or an .onnx")
+                   help="bba, bba-glide, bba-glide-late, bundled:NAME, a policy .npz, a run folder (its policy.npz) or an .onnx")
     p.add_argument("--scenario", default=None, help="scenario name or TOML path (default: env1)")
     p.add_argument("--task", default=None, choices=["air-water", "water-air"],
                    help="the scenario's task: its start and target (default: air-water; with --suite: both)")
@@ -30,7 +30,7 @@ def add_parser(sub) -> None:
     p.add_argument("--table", action="store_true", help="run or collect all rows, print Table I")
     p.add_argument("--results-dir", default="out/eval", help="where --table keeps row JSON and plots")
     p.add_argument("--policies", default=None,
-                   help="rows of --table (bundled names, bba and bba-glide; default: "
+                   help="rows of --table (bundled names, bba, bba-glide and bba-glide-late; default: "
                         f"{TABLE_POLICIES}); with --suite: policies evaluated beside --policy")
     p.add_argument("--suite", choices=["validation", "test", "train"],
                    help="every scenario of a generated suite (docs/scenarios.md), both tasks unless --task; "

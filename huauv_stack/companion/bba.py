@@ -67,6 +67,11 @@ class BbaParams:
     # is beside the vehicle. It creeps toward a target ahead and closes the rest vertically
     # (arrival is 0.5 m in 3-D, so a target within 0.3 m beside it is reached that way)
     no_turn_m: float = 0.3
+    # glide only: far above the target (dz < -above_target_m), fly level until within this
+    # horizontal distance of it, then glide down. A glide begun from afar crosses the surface
+    # short of a deep target and flies the rest under water, where the sonar sees 90 deg
+    # against the LIDAR's 270 (docs/navigation.md, "bba-glide-late"); inf: glide from the start
+    descend_within_m: float = math.inf
 
 
 class BBA:
@@ -138,6 +143,8 @@ class BBA:
             return vmax, False
         if horiz <= p.over_target_m:
             return float(np.clip(p.vertical_gain * dz, -vmax, vmax)), False
+        if dz < -p.above_target_m and horiz > p.descend_within_m:
+            return 0.0, True
         aim = dz + p.above_target_m if dz < -p.above_target_m else dz
         return float(np.clip(aim * ob.MAX_FORWARD_MPS / (horiz - p.over_target_m), -vmax, vmax)), True
 
@@ -186,6 +193,22 @@ class BBA:
         free = _free_length(r, ang, 0.0, p.corridor_half_m)
         room = float(np.clip((free - p.follow_m + 0.3) / 0.6, 0.0, 1.0))
         return ob.MAX_FORWARD_MPS * align * room, yaw
+
+
+# The navigators a policy spec or a demonstrator name can give: the paper's BBA and the two
+# observation-only variants that the learned policies are taught by (docs/navigation.md)
+BBA_VARIANTS: dict[str, BbaParams] = {
+    "bba": BbaParams(),
+    "bba-glide": BbaParams(glide=True),
+    "bba-glide-late": BbaParams(glide=True, descend_within_m=2.0),
+}
+
+
+def make_bba(name: str) -> BBA:
+    """A fresh navigator of one of BBA_VARIANTS; ValueError naming the choices otherwise."""
+    if name not in BBA_VARIANTS:
+        raise ValueError(f"no BBA variant {name!r} (choose from {', '.join(BBA_VARIANTS)})")
+    return BBA(BBA_VARIANTS[name])
 
 
 def _free_length(r: np.ndarray, ang: np.ndarray, direction: float, half_width: float) -> float:

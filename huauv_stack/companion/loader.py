@@ -1,9 +1,10 @@
 """The one way to load a navigation policy (docs/design.md): the evaluation, the demo and the
 companion's navigator all call `load_nav_policy(spec)`.
 
-spec: "bba" (the paper's behaviour-based algorithm), "bba-glide" (its gliding variant, the
-demonstrator), `bundled:NAME` (a folder of huauv_stack/bundled), a policy .npz, a training run
-folder (its policy.npz) or an exported .onnx. Every policy answers `act(obs, context)`: the BBA
+spec: "bba" (the paper's behaviour-based algorithm), "bba-glide" and "bba-glide-late" (its
+gliding variants, the demonstrators; BBA_VARIANTS in companion/bba.py), `bundled:NAME` (a
+folder of huauv_stack/bundled), a policy .npz, a training run folder (its policy.npz) or an
+exported .onnx. Every policy answers `act(obs, context)`: the BBA
 reads the NavContext, the learned ones look at the observation alone.
 """
 
@@ -14,12 +15,13 @@ from pathlib import Path
 
 import numpy as np
 
-from huauv_stack.companion.bba import BBA, BbaParams, NavContext
+from huauv_stack.companion.bba import BBA_VARIANTS, NavContext, make_bba
 from huauv_stack.companion.policy import POLICY_FILE, load_policy
 from huauv_stack.errors import UserError
 
 BUNDLED_DIR = Path(__file__).resolve().parents[1] / "bundled"
-BBA_SPECS = ("bba", "bba-glide")  # the paper's BBA, and its gliding variant (the demonstrator)
+BBA_SPECS = tuple(BBA_VARIANTS)  # the paper's BBA and its observation-only variants (the demonstrators)
+_BBA_NAMES = ", ".join(BBA_SPECS)
 
 
 class PolicySpecError(UserError):
@@ -47,7 +49,7 @@ def resolve_policy_path(spec: str) -> Path | None:
         return path
     path = Path(spec)
     if not path.exists():
-        raise PolicySpecError(f"{spec}: no such file or directory (use bba, bba-glide, bundled:NAME or a path)")
+        raise PolicySpecError(f"{spec}: no such file or directory (use {_BBA_NAMES}, bundled:NAME or a path)")
     return path
 
 
@@ -87,7 +89,7 @@ def _check_policy_path(spec: str, path: Path) -> Path:
                               f"or export it: huauv export --policy {spec} --out F.onnx")
     if path.suffix not in POLICY_SUFFIXES:
         raise PolicySpecError(f"{spec}: not a policy file (expected a policy .npz, an .onnx, a run folder, "
-                              f"bundled:NAME, bba or bba-glide)")
+                              f"bundled:NAME or {_BBA_NAMES})")
     return path
 
 
@@ -95,7 +97,7 @@ def load_nav_policy(spec: str) -> NavPolicy:
     """The policy a spec names; PolicySpecError (one line: the spec and what is wrong) otherwise."""
     path = resolve_policy_path(spec)
     if path is None:
-        return NavPolicy(spec, BBA(BbaParams(glide=spec == "bba-glide")), learned=False)
+        return NavPolicy(spec, make_bba(spec), learned=False)
     file = _check_policy_path(spec, path)
     if file.suffix == ".onnx":
         try:

@@ -36,15 +36,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from huauv_stack.companion.bba import BBA, BbaParams
+from huauv_stack.companion.bba import BBA, BBA_VARIANTS, make_bba
 from huauv_stack.learn.agents.common import require_at_least
 
-DEMONSTRATORS = ("bba", "bba-glide")
+DEMONSTRATORS = tuple(BBA_VARIANTS)  # companion/bba.py: bba, bba-glide, bba-glide-late
 
 
 @dataclass(frozen=True)
 class ImitationConfig:
-    demonstrator: str = "bba"  # "bba" (the paper's baseline) or "bba-glide" (descends on the way)
+    demonstrator: str = "bba"  # "bba" (the paper's baseline), "bba-glide" (descends on the way) or
+    # "bba-glide-late" (flies level until within 2 m of a target far below)
     action_noise: float = 0.0  # std of the Gaussian noise on the demonstrator's executed action (policy units)
     bc_steps: int = 0  # actor-only behaviour-cloning gradient steps before the RL phase
     bc_steps_per_episode: int = 0  # actor-only BC steps after every RL-phase episode (DAgger rounds)
@@ -72,7 +73,7 @@ class ImitationConfig:
 def make_demonstrator(name: str) -> BBA:
     if name not in DEMONSTRATORS:
         raise ValueError(f"demonstrator must be one of {DEMONSTRATORS}, got {name!r}")
-    return BBA(BbaParams(glide=name == "bba-glide"))
+    return make_bba(name)
 
 
 def noisy(action: np.ndarray, std: float, rng: np.random.Generator) -> np.ndarray:
