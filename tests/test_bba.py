@@ -89,3 +89,51 @@ def test_glide_descends_over_env2_target_without_touching_the_pipe_beside_it(tri
     r = run_trial("bba-glide", "env2", "air-water", trial_seed, "ekf")
     assert r.success, r.end
     assert r.t_water_s > 0.0
+
+
+def test_glide_late_flies_level_until_within_descend_within_m_of_a_target_far_below():
+    """bba-glide-late is bba-glide but for one rule: with the target more than above_target_m
+    below, it holds its altitude (vertical speed 0) until within descend_within_m (2 m)
+    horizontally, then glides down exactly as bba-glide; a target above is flown to alike."""
+    from huauv_stack.companion import observation as ob
+    from huauv_stack.companion.bba import BBA_VARIANTS, BbaParams, make_bba
+
+    assert BBA_VARIANTS["bba-glide-late"] == BbaParams(glide=True, descend_within_m=2.0)
+    obs = np.zeros(26, np.float32)
+    obs[: ob.N_RANGES] = ob.RANGE_MAX_M
+    ctx = NavContext("lidar", 2.0)
+
+    def cmd(name, horiz, dz):
+        obs[23:26] = float(np.hypot(horiz, dz)), 0.0, float(np.arctan2(dz, horiz))
+        return ob.scale_action(make_bba(name).act(obs, ctx))
+
+    far, near = cmd("bba-glide-late", 4.0, -3.0), cmd("bba-glide", 4.0, -3.0)
+    assert far.vertical_mps == 0.0 and far.forward_mps == pytest.approx(ob.MAX_FORWARD_MPS, rel=1e-3)
+    assert near.vertical_mps < -0.05  # bba-glide is already on its way down
+    for horiz, dz in ((1.9, -3.0), (4.0, -1.0), (4.0, 0.8)):  # within 2 m; not far below; above
+        late, glide = cmd("bba-glide-late", horiz, dz), cmd("bba-glide", horiz, dz)
+        assert late == glide, (horiz, dz)
+    with pytest.raises(ValueError, match="bba-glide-late"):
+        make_bba("bba-late")
+
+
+def test_glide_late_keeps_the_leg_in_air_where_bba_glide_dives_under_a_pipe_rack(tmp_path):
+    """Validation scenario proc500021, air-water: a rack of three horizontal pipes (the lowest
+    dipping into the water) stands between the start at 2.2 m and a target 1.8 m deep. bba-glide
+    glides down from the start, meets the rack in its LIDAR plane, follows it down to the
+    surface and collides there; bba-glide-late stays within 0.1 m of its start altitude until
+    within 2.1 m of the target (2 m plus a step's travel), crosses the surface there, and arrives."""
+    from huauv_stack.learn.evaluation import run_trial, write_suite_scenarios
+
+    path = str(write_suite_scenarios("validation", tmp_path, count=22)[21])
+    assert path.endswith("proc500021.toml")
+    glide = run_trial("bba-glide", path, "air-water", 0, "ekf")
+    late = run_trial("bba-glide-late", path, "air-water", 0, "ekf")
+    assert not glide.success and glide.collision
+    assert late.success, late.end
+    traj = late.trajectory_m
+    target = np.array([4.3579, 3.3274, -1.7604])
+    horiz = np.hypot(*(traj[:, :2] - target[:2]).T)
+    far = horiz > 2.1
+    assert far[:20].all() and np.abs(traj[far, 2] - traj[0, 2]).max() < 0.1
+    assert (traj[far, 2] > 0.0).all() and traj[-1, 2] < -1.2

@@ -16,7 +16,8 @@ SUITE_DIR = Path("out") / "suites"  # generated suite scenarios as TOML, one fol
 def add_parser(sub) -> None:
     p = sub.add_parser("eval", help="evaluate a policy over N trials (the paper's protocol)")
     p.add_argument("--policy", default="bba",
-                   help="bba, bba-glide, bba-glide-late, bundled:NAME, a policy .npz, a run folder (its policy.npz) or an .onnx")
+                   help="bba, bba-glide, bba-glide-late, bundled:NAME, a policy .npz, a run folder "
+                        "(its policy.npz) or an .onnx")
     p.add_argument("--scenario", default=None, help="scenario name or TOML path (default: env1)")
     p.add_argument("--task", default=None, choices=["air-water", "water-air"],
                    help="the scenario's task: its start and target (default: air-water; with --suite: both)")

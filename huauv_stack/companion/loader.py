@@ -38,7 +38,7 @@ def bundled_names() -> list[str]:
 
 def resolve_policy_path(spec: str) -> Path | None:
     """The file or folder a spec names (None for the BBAs); PolicySpecError if there is none."""
-    if spec in BBA_SPECS:
+    if spec in BBA_VARIANTS:  # the registry itself: a benchmark may add a variant to sweep
         return None
     if spec.startswith("bundled:"):
         name = spec.split(":", 1)[1]

@@ -1,0 +1,76 @@
+"""How late should the gliding BBA begin its descent? bba-glide with `descend_within_m`
+(companion/bba.py) swept on the validation suite (40 scenarios x both tasks, one trial each) and
+env1 air-water, EKF in the loop, evaluation seed 0: the figures docs/navigation.md chose
+bba-glide-late's 2 m by. inf is bba-glide itself (the descent begins at once).
+
+    .venv/bin/python benchmarks/bba_descent_sweep.py [--values 0.5,1,1.5,2,3,inf]
+        [--env1-trials 10] [--climb-first-m 1.0] [--workers 1] [--json FILE]
+
+Each value is flown as a BBA variant added to the registry (BBA_VARIANTS) for this process,
+through the same evaluation code as `huauv eval --suite validation`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--values", default="0.5,1,1.5,2,3,inf", help="descend_within_m values (m), comma-separated")
+    ap.add_argument("--env1-trials", type=int, default=10, help="env1 air-water trials per value")
+    ap.add_argument("--climb-first-m", type=float, default=None,
+                    help="climb_first_m for every value (default: bba-glide's)")
+    ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--json", type=Path, default=None)
+    args = ap.parse_args(argv)
+    try:
+        values = [float(v) for v in args.values.split(",")]
+    except ValueError:
+        ap.error(f"--values: comma-separated numbers (inf allowed), got {args.values!r}")
+    if any(not v > 0.0 for v in values):
+        ap.error(f"--values: every value must be > 0, got {args.values!r}")
+
+    from huauv_stack.companion.bba import BBA_VARIANTS
+    from huauv_stack.learn.evaluation import run_row, run_suite, write_suite_scenarios
+
+    base = BBA_VARIANTS["bba-glide"]
+    if args.climb_first_m is not None:
+        base = replace(base, climb_first_m=args.climb_first_m)
+    files = write_suite_scenarios("validation", ROOT / "out" / "suites" / "validation")
+    rows, t0 = [], time.time()
+    for v in values:
+        name = f"bba-glide@descend_within_m={v:g}"
+        BBA_VARIANTS[name] = replace(base, descend_within_m=v)
+        suite = run_suite(name, "validation", files, localization="ekf", workers=args.workers, progress=False)
+        env1 = run_row(name, "env1", "air-water", trials=args.env1_trials, seed=0, localization="ekf",
+                       workers=args.workers, progress=False)[0]
+        time_s = (env1["t_air_mean"] + env1["t_water_mean"]) if env1["successes"] else math.nan
+        rows.append({"descend_within_m": v, "climb_first_m": base.climb_first_m,
+                     "validation_successes": suite["successes"], "validation_trials": suite["trials"],
+                     "validation_misses": suite["misses"], "env1_aw_successes": env1["successes"],
+                     "env1_aw_trials": env1["trials"], "env1_aw_time_s": round(time_s, 2)})
+        print(f"# {name}: validation {suite['successes']}/{suite['trials']}, env1 A-W "
+              f"{env1['successes']}/{env1['trials']} in {time_s:.2f} s", file=sys.stderr, flush=True)
+    print(f"climb_first_m {base.climb_first_m:g}; EKF, evaluation seed 0; {time.time() - t0:.0f} s\n")
+    print("| descend_within_m | validation | env1 A-W | env1 A-W time (s) |")
+    print("| --- | --- | --- | --- |")
+    for r in rows:
+        print(f"| {r['descend_within_m']:g} | {r['validation_successes']}/{r['validation_trials']} | "
+              f"{r['env1_aw_successes']}/{r['env1_aw_trials']} | {r['env1_aw_time_s']:.2f} |")
+    if args.json:
+        args.json.write_text(json.dumps(rows, indent=1) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
