@@ -100,6 +100,10 @@ def probe_section() -> str:
            "huauv_stack/bundled/ddpg-mlp-paper", "huauv_stack/bundled/sac-lstm-paper"]
     table = run(cmd).strip()
     shown = " ".join([".venv/bin/python", *cmd[1:]])
+    long_cmd = [sys.executable, "benchmarks/critic_growth.py", "benchmarks/paper_mlp_probe/ddpg-bf16-tau0.001",
+                "huauv_stack/bundled/ddpg-mlp-paper", "--every", "250", "--upto", "1300"]
+    long_table = run(long_cmd).strip()
+    long_shown = " ".join([".venv/bin/python", *long_cmd[1:]])
     return f"""## Why the MLP baselines' critics grow: a probe
 
 sac-mlp-paper was started with the MLP recipe (benchmarks/recipes/paper_mlp.toml) and stopped at
@@ -122,10 +126,22 @@ it normalised to [-1, 1] from the observation space's bounds (huauv_stack/learn/
 the MLPs as the LSTMs. The slower target does most: with tau 0.001 sac-mlp's critic is ninefold
 smaller at episode 350 (316 against 2,966) and trains to 47 % success against 11 %; with two
 critics as well, 87 and 58 %, nearest to the LSTM agent (24 and 77 %); ddpg-mlp with tau 0.001
-226 against 6,664, 17 % against 7 %. In all three Q still rises, slower. Full 1500-episode runs
-with these settings (sac-mlp: two critics and tau 0.001; ddpg-mlp: tau 0.001) are the next step,
-not yet made (one to two hours each on one core); sac-mlp-paper has no row here, and
-ddpg-mlp-paper keeps the paper's tau, for that reason.
+226 against 6,664, 17 % against 7 %. In all three Q still rises, slower.
+
+The ddpg-mlp run with tau 0.001 was then taken on toward 1500 episodes (the same seed and
+config but `--episodes 1500`, at commit 66b020d; its first 350 episodes are the probe's, step for step). It was
+stopped at episode 1328 for CPU time (2234 s on one core): the slower target only delays the
+growth. Q still nearly doubles every 250 episodes (1,040, 1,961, 3,522 at episodes 750, 1000
+and 1250), and training success fell from 17 % at episode 350 to 3 %:
+
+```
+$ {long_shown}
+{long_table}
+```
+
+So tau alone does not mend ddpg-mlp-paper, and it keeps the paper's tau. A full sac-mlp run with
+two critics and tau 0.001 is not yet made (one to two hours on one core); sac-mlp-paper has no
+row here for that reason.
 """
 
 
