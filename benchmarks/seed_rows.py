@@ -27,7 +27,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from huauv_stack.learn.evaluation import run_row, run_suite, sha256_file, write_suite_scenarios  # noqa: E402
+from huauv_stack.learn.evaluation import BBA_SPECS, run_row, run_suite, sha256_file, write_suite_scenarios  # noqa: E402
 
 CACHE_HITS: list[str] = []  # evaluations taken from --cache in this run
 CELLS = (("env1", "air-water"), ("env1", "water-air"), ("env2", "air-water"), ("env2", "water-air"))
@@ -94,7 +94,7 @@ def kept_rows(page: Path, fresh: set[str]) -> dict[str, list[str]]:
         if not line.startswith("| ") or line.startswith("| policy") or line.startswith("| ---"):
             continue
         name = line.split("|")[1].strip().strip("*").split(",")[0].strip()
-        if name in ("bba", "bba-glide") or name in fresh:
+        if name in BBA_SPECS or name in fresh:
             continue
         rows.setdefault(name, []).append(line)
     return rows
@@ -127,7 +127,7 @@ def main() -> int:
     header = f"| policy | seed run | snapshot | {' | '.join(COLS)} |"
     lines = [header, "|" + " --- |" * (3 + len(COLS))]
     t0 = time.perf_counter()
-    for name in ("bba", "bba-glide"):
+    for name in BBA_SPECS:
         r = evaluate(name, args.trials, test_files, args.workers, cache, args.cache)
         lines.append(f"| {name} | - | - | " + " | ".join(fmt(r[c]) for c in COLS) + " |")
         print(lines[-1], flush=True)
