@@ -155,19 +155,35 @@ def files_of(args) -> list:
     return list(suite(args.suite).seeds)
 
 
+def run_config_file(run: Path, argv: list[str]) -> Path:
+    """The --config file a run read: relative to the folder its command ran in (the run folder
+    less its relative --out), else to this checkout; SystemExit naming both if neither has it."""
+    given = Path(argv[argv.index("--config") + 1])
+    out = Path(argv[argv.index("--out") + 1]) if "--out" in argv else None
+    places = [ROOT]
+    parts = run.resolve().parts
+    if out is not None and not out.is_absolute() and parts[len(parts) - len(out.parts):] == out.parts:
+        places.insert(0, Path(*parts[:len(parts) - len(out.parts)]))
+    for base in places:
+        if (base / given).is_file():  # an absolute `given` stays itself
+            return base / given
+    raise SystemExit(f"--install: the run's --config {given} is in none of {', '.join(map(str, places))}; "
+                     "nothing was installed")
+
+
 def install(best: dict, run: Path, args, table: str) -> None:
+    meta = json.loads((run / "config.json").read_text())
+    argv = meta.get("argv") or []
+    src = run_config_file(run, argv) if "--config" in argv else None  # before anything is copied
     dest = args.install_dir.resolve() / args.install
     dest.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(ROOT / best["policy"], dest / "policy.npz")
     shutil.copyfile(run / "config.json", dest / "run_config.json")
     shutil.copyfile(run / "progress.csv", dest / "progress.csv")
-    meta = json.loads((run / "config.json").read_text())
-    argv = meta.get("argv") or []
     if argv:
         argv = ["huauv", *argv[1:]]
-        if "--config" in argv:
+        if src is not None:
             i = argv.index("--config") + 1
-            src = ROOT / argv[i]  # an absolute argv[i] stays itself
             if not (dest / "train.toml").exists() or not src.samefile(dest / "train.toml"):
                 shutil.copyfile(src, dest / "train.toml")  # a run trained from the installed file keeps it
             toml = (dest / "train.toml").resolve()

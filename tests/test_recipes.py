@@ -51,3 +51,13 @@ def test_paper_mlp_recipe_is_the_lstm_paper_recipe_without_the_mode(algo):
     _check_env_kwargs(env, "paper_mlp.toml")
     assert env["reward"] == "binary" and not imitation
     assert cfg.train_every == 1 and cfg.gradient_steps == 1 and cfg.lr == 1e-3
+
+
+@pytest.mark.parametrize("algo", ALL)
+def test_every_bundled_student_was_taught_by_the_recipes_demonstrator(algo):
+    """The same recipe for all four: each bundled student's train.toml (the file its run read)
+    names the demonstrator the recipes name, with the recipes' imitation settings."""
+    _, _, recipe_imitation = _read_config_file(str(RECIPES / "bundled.toml"))
+    bundled = RECIPES.parents[1] / "huauv_stack" / "bundled" / algo / "train.toml"
+    _, _, imitation = _read_config_file(str(bundled))
+    assert imitation == recipe_imitation

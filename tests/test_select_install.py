@@ -51,3 +51,20 @@ def test_install_over_the_runs_own_config_keeps_it(tmp_path):
     select_checkpoint.install(best, run, _args(tmp_path, run), "the table")
     assert (dest / "train.toml").read_text() == "mode = 'single'\n"
     assert (dest / "COMMAND").exists() and (dest / "SELECTION.md").exists()
+
+
+def test_a_runs_config_is_found_in_the_checkout_it_ran_in_and_its_absence_stops_the_install(tmp_path):
+    """A run made in another checkout names its --config relative to that checkout's folder: the
+    install reads it there (the run folder less its --out), and where no place has the file it
+    stops before copying anything, naming the places it looked in."""
+    import pytest
+
+    other = tmp_path / "clone"
+    run = other / "runs" / "algo" / "seed_0"
+    run.mkdir(parents=True)
+    (other / "recipes").mkdir()
+    (other / "recipes" / "r.toml").write_text("[imitation]\n")
+    argv = ["huauv", "train", "--out", "runs/algo/seed_0", "--config", "recipes/r.toml"]
+    assert select_checkpoint.run_config_file(run, argv) == other / "recipes" / "r.toml"
+    with pytest.raises(SystemExit, match="nothing was installed"):
+        select_checkpoint.run_config_file(run, [*argv[:-1], "recipes/gone.toml"])
