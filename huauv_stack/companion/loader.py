@@ -4,8 +4,8 @@ companion's navigator all call `load_nav_policy(spec)`.
 spec: "bba" (the paper's behaviour-based algorithm), "bba-glide" and "bba-glide-late" (its
 gliding variants, the demonstrators; BBA_VARIANTS in companion/bba.py), `bundled:NAME` (a
 folder of huauv_stack/bundled), a policy .npz, a training run folder (its policy.npz) or an
-exported .onnx. Every policy answers `act(obs, context)`: the BBA
-reads the NavContext, the learned ones look at the observation alone.
+exported .onnx. Every policy answers `act(obs, context)`: the BBA reads the NavContext, the
+learned ones look at the observation alone.
 """
 
 from __future__ import annotations
