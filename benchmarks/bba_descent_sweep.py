@@ -6,8 +6,12 @@ bba-glide-late's 2 m by. inf is bba-glide itself (the descent begins at once).
     .venv/bin/python benchmarks/bba_descent_sweep.py [--values 0.5,1,1.5,2,3,inf]
         [--env1-trials 10] [--climb-first-m 1.0] [--workers 1] [--json FILE]
 
+Any other field of BbaParams can be swept the same way from any variant, e.g.
+    .venv/bin/python benchmarks/bba_descent_sweep.py --base bba-glide-late --param above_target_m --values 1.3,1,0.7
+
 Each value is flown as a BBA variant added to the registry (BBA_VARIANTS) for this process,
-through the same evaluation code as `huauv eval --suite validation`.
+through the same evaluation code as `huauv eval --suite validation`. The test suite is never
+flown here: it is for reporting only.
 """
 
 from __future__ import annotations
@@ -26,7 +30,9 @@ sys.path.insert(0, str(ROOT))
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--values", default="0.5,1,1.5,2,3,inf", help="descend_within_m values (m), comma-separated")
+    ap.add_argument("--base", default="bba-glide", help="the BBA variant (BBA_VARIANTS) the values change")
+    ap.add_argument("--param", default="descend_within_m", help="the BbaParams field swept")
+    ap.add_argument("--values", default="0.5,1,1.5,2,3,inf", help="the field's values, comma-separated")
     ap.add_argument("--env1-trials", type=int, default=10, help="env1 air-water trials per value")
     ap.add_argument("--climb-first-m", type=float, default=None,
                     help="climb_first_m for every value (default: bba-glide's)")
@@ -40,32 +46,39 @@ def main(argv: list[str] | None = None) -> int:
     if any(not v > 0.0 for v in values):
         ap.error(f"--values: every value must be > 0, got {args.values!r}")
 
-    from huauv_stack.companion.bba import BBA_VARIANTS
+    from dataclasses import fields
+
+    from huauv_stack.companion.bba import BBA_VARIANTS, BbaParams
     from huauv_stack.learn.evaluation import run_row, run_suite, write_suite_scenarios
 
-    base = BBA_VARIANTS["bba-glide"]
+    if args.base not in BBA_VARIANTS:
+        ap.error(f"--base: no BBA variant {args.base!r} (choose from {', '.join(BBA_VARIANTS)})")
+    numeric = [f.name for f in fields(BbaParams) if f.type in ("float", float)]
+    if args.param not in numeric:
+        ap.error(f"--param: not a number field of BbaParams: {args.param!r} (choose from {', '.join(numeric)})")
+    base = BBA_VARIANTS[args.base]
     if args.climb_first_m is not None:
         base = replace(base, climb_first_m=args.climb_first_m)
     files = write_suite_scenarios("validation", ROOT / "out" / "suites" / "validation")
     rows, t0 = [], time.time()
     for v in values:
-        name = f"bba-glide@descend_within_m={v:g}"
-        BBA_VARIANTS[name] = replace(base, descend_within_m=v)
+        name = f"{args.base}@{args.param}={v:g}"
+        BBA_VARIANTS[name] = replace(base, **{args.param: v})
         suite = run_suite(name, "validation", files, localization="ekf", workers=args.workers, progress=False)
         env1 = run_row(name, "env1", "air-water", trials=args.env1_trials, seed=0, localization="ekf",
                        workers=args.workers, progress=False)[0]
         time_s = (env1["t_air_mean"] + env1["t_water_mean"]) if env1["successes"] else math.nan
-        rows.append({"descend_within_m": v, "climb_first_m": base.climb_first_m,
+        rows.append({"base": args.base, args.param: v, "climb_first_m": base.climb_first_m,
                      "validation_successes": suite["successes"], "validation_trials": suite["trials"],
                      "validation_misses": suite["misses"], "env1_aw_successes": env1["successes"],
                      "env1_aw_trials": env1["trials"], "env1_aw_time_s": round(time_s, 2)})
         print(f"# {name}: validation {suite['successes']}/{suite['trials']}, env1 A-W "
               f"{env1['successes']}/{env1['trials']} in {time_s:.2f} s", file=sys.stderr, flush=True)
-    print(f"climb_first_m {base.climb_first_m:g}; EKF, evaluation seed 0; {time.time() - t0:.0f} s\n")
-    print("| descend_within_m | validation | env1 A-W | env1 A-W time (s) |")
+    print(f"{args.base}, climb_first_m {base.climb_first_m:g}; EKF, evaluation seed 0; {time.time() - t0:.0f} s\n")
+    print(f"| {args.param} | validation | env1 A-W | env1 A-W time (s) |")
     print("| --- | --- | --- | --- |")
     for r in rows:
-        print(f"| {r['descend_within_m']:g} | {r['validation_successes']}/{r['validation_trials']} | "
+        print(f"| {r[args.param]:g} | {r['validation_successes']}/{r['validation_trials']} | "
               f"{r['env1_aw_successes']}/{r['env1_aw_trials']} | {r['env1_aw_time_s']:.2f} |")
     if args.json:
         args.json.write_text(json.dumps(rows, indent=1) + "\n")
