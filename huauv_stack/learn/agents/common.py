@@ -322,10 +322,24 @@ def git_commit(repo: str | os.PathLike | None = None) -> dict[str, Any]:
         return {"git_commit": None, "git_dirty": None}
 
 
+def cpu_model() -> str | None:
+    """The processor's model name. Torch's CPU kernels differ between processors (AMX bf16 on
+    one, not on another), so one seed's run repeats bit for bit on the same kind of CPU only."""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or None
+
+
 def package_versions() -> dict[str, str | None]:
     from importlib import metadata
 
-    out: dict[str, str | None] = {"python": sys.version.split()[0], "platform": platform.platform()}
+    out: dict[str, str | None] = {"python": sys.version.split()[0], "platform": platform.platform(),
+                                  "cpu": cpu_model()}
     for name in ("huauv-stack", "numpy", "torch", "gymnasium", "mujoco", "tensorboard"):
         try:
             out[name] = metadata.version(name)
