@@ -99,7 +99,7 @@ def main() -> int:
     def measured(snap: Path, run: Path, suite_name: str | None, scenario: str, trials: int) -> dict:
         key = "|".join([sha256_file(snap), suite_name or scenario, str(trials), str(args.seed)])
         if key in cache:
-            r = {**cache[key], "policy": str(snap.resolve()), "run": str(run)}
+            r = {**cache[key], "policy": _label(snap.resolve()), "run": str(run)}
             print(json.dumps(r), "(cached)", flush=True)
             return r
         if suite_name:
@@ -129,7 +129,8 @@ def main() -> int:
                 r = measured(snap, run, None, args.scenario, args.trials)
             results.append(r)
     best = max(results, key=lambda r: (r["successes"], -(r["mean_time_s"] or 1e9), r["policy"]))
-    header = f"{'snapshot':60s} {'A-W':>4s} {'W-A':>4s} {'A-W time (s)':>13s}"
+    # the mean time over both tasks breaks ties; the A-W time is the figure the tables report
+    header = f"{'snapshot':60s} {'A-W':>4s} {'W-A':>4s} {'A-W time (s)':>13s} {'mean time (s)':>14s}"
     if args.suite and args.with_scenario:
         header += f" {args.with_scenario + ' A-W':>9s} {args.with_scenario + ' W-A':>9s} {'total':>6s}"
     lines = [header, "-" * len(header)]
@@ -138,7 +139,7 @@ def main() -> int:
         extra = (f" {r['scenario_air-water']:9d} {r['scenario_water-air']:9d} {r['successes']:6d}"
                  if args.suite and args.with_scenario else "")
         lines.append(f"{r['policy']:60s} {r['air-water']:4d} {r['water-air']:4d} {str(r['aw_time_s']):>13s}"
-                     f"{extra}{mark}")
+                     f" {str(r['mean_time_s']):>14s}{extra}{mark}")
     table = "\n".join(lines)
     print(table)
     if args.json:
