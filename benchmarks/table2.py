@@ -5,7 +5,8 @@
 The LSTM agents, each trained three ways and all evaluated in env2 (EKF in the loop, 100 trials
 per row, evaluation seed 0):
 - Env1: the bundled policies (trained in env1 and procedural scenarios, never env2);
-- Both: the bundled policy's run, trained on in env2 (`huauv train --init`), as in the paper
+- Both: the bundled policy's training command (rerun where its run folder is gone), trained on
+  in env2 (`huauv train --init`), as in the paper
   ("500 more episodes in the second environment");
 - Env2: trained in env2 only, from scratch.
 The Both and Env2 policies live in benchmarks/table2/NAME/, each with its COMMAND, train.toml,
@@ -129,8 +130,10 @@ def main() -> int:
         "this page). Every row is evaluated in env2, "
         f"{' or '.join(str(t) for t in sorted({r['trials'] for r in rows}))} trials, EKF in the loop, "
         "evaluation seed 0; a cached row is rerun when its key (commit, policy sha256, trials, ...) differs.",
-        "Env1: the bundled policies, which never saw env2. Both: the same training run continued in",
-        "env2 (`huauv train --init`). Env2: trained in env2 only. The recipes (the same imitation",
+        "Env1: the bundled policies, which never saw env2. Both: the bundled policy's training",
+        "command run again (same recipe and seed; the shipped run folder was not kept, and a rerun",
+        "on another CPU is not bit-identical: docs/agents.md), then continued in env2 (`huauv train",
+        "--init`, from the run's end). Env2: trained in env2 only. The recipes (the same imitation",
         "recipe as the bundled policies, docs/agents.md) are in each policy's train.toml.",
         "Both and Env2 have, by construction, seen env2 in training: they measure",
         "how much training in the test scenario adds, not generalization.",
