@@ -8,6 +8,16 @@ import subprocess
 import sys
 
 ALGOS = ("td3-lstm", "sac-lstm", "ddpg-mlp", "sac-mlp")
+STEPS = 1500 * 500
+
+
+def _matches_rounded_rates(projected_s: float, env_rate: float, grad_rate: float) -> bool:
+    """projected = STEPS x (1/env + 1/grad) from the unrounded rates, which the JSON rounds to
+    0.1 (and the projection to 1 s): it must lie within what those roundings allow. A slow host's
+    grad rate of 14/s carries 0.4 % in its rounding, so a fixed relative tolerance does not hold."""
+    lo = STEPS * (1 / (env_rate + 0.05) + 1 / (grad_rate + 0.05)) - 0.5
+    hi = STEPS * (1 / (env_rate - 0.05) + 1 / (grad_rate - 0.05)) + 0.5
+    return lo <= projected_s <= hi
 
 
 def test_bench_train_quick_json():
@@ -20,11 +30,10 @@ def test_bench_train_quick_json():
     for algo in ALGOS:
         v = r[algo]
         assert v["env_steps_per_s"] > 0 and v["grad_steps_per_s"] > 0 and v["batch_size"] == 256
-        per_step = 1 / v["env_steps_per_s"] + 1 / v["grad_steps_per_s"]  # the rates are rounded to 0.1
-        assert abs(v["projected_1500_episodes_s"] / (1500 * 500 * per_step) - 1) < 2e-3
+        assert _matches_rounded_rates(v["projected_1500_episodes_s"], v["env_steps_per_s"], v["grad_steps_per_s"])
         assert v["projected_1500_episodes_s_train_every_4"] < v["projected_1500_episodes_s"]
-        base = 1500 * 500 * (1 / v["env_steps_per_s"] + 1 / v["grad_steps_per_s_float32"])
-        assert abs(v["projected_1500_episodes_s_float32"] / base - 1) < 2e-3
+        assert _matches_rounded_rates(v["projected_1500_episodes_s_float32"], v["env_steps_per_s"],
+                                      v["grad_steps_per_s_float32"])
         ratio = v["projected_1500_episodes_s_float32"] / v["projected_1500_episodes_s"]
         assert abs(v["speedup_vs_float32"] - ratio) < 2e-3
         assert v["precision"] in ("bf16", "float32")
