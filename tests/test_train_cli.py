@@ -52,7 +52,7 @@ def test_train_writes_a_complete_run_folder(tmp_path, algo, capsys):
     full = {f for f in algo_module(algo).Config.__dataclass_fields__}
     assert set(cfg["config"]) == full and cfg["config"]["start_steps"] == 25 and cfg["config"]["lr"] == 1e-3
     assert len(cfg["git_commit"]) == 40 and cfg["versions"]["torch"].startswith("2.13.0")
-    assert cfg["versions"]["cpu"]  # one seed repeats bit for bit on the same kind of CPU only
+    assert cfg["versions"]["cpu"]  # a rerun on another host can differ: the CPU is recorded
     r = rows(out)
     assert [int(x["episode"]) for x in r] == [1, 2, 3, 4]
     lengths = [int(x["length"]) for x in r]

@@ -323,8 +323,9 @@ def git_commit(repo: str | os.PathLike | None = None) -> dict[str, Any]:
 
 
 def cpu_model() -> str | None:
-    """The processor's model name. Torch's CPU kernels differ between processors (AMX bf16 on
-    one, not on another), so one seed's run repeats bit for bit on the same kind of CPU only."""
+    """The processor's model name. One seed's run repeated on another host differed from its
+    first episode with the same package versions (docs/agents.md, "Resume"); torch's CPU
+    kernels, which differ between processors, are the likely cause, so the model is recorded."""
     try:
         with open("/proc/cpuinfo", encoding="utf-8") as f:
             for line in f:
