@@ -16,6 +16,8 @@ bound. No acceleration, no turns: the true optimum is above it.
 Each flight (EKF in the loop, evaluation seed 0, the trials of `huauv eval`) is then split into:
 - detour: (horizontal path flown - the bound's path) / MAX_FORWARD_MPS;
 - slow flight: the rest of the time its horizontal path would take at full speed;
+- stalled: the steps slower than 0.1 m/s horizontally before the last faster one (turns in
+  place, stops beside an obstacle);
 - the time of the first descent (the first step 0.1 m below the start);
 - the vertical end: the time after the last step faster than 0.1 m/s horizontally (the BBAs
   close the last of a deep target straight down, `above_target_m`).
@@ -112,9 +114,11 @@ def flight_split(traj_m: np.ndarray, path_bound_m: float, step_s: float, v_h: fl
     t = (len(traj_m) - 1) * step_s
     below = np.nonzero(traj_m[:, 2] < traj_m[0, 2] - 0.1)[0]
     moving = np.nonzero(step_m > 0.1 * step_s)[0]  # steps faster than 0.1 m/s horizontally
+    end = moving[-1] + 1 if moving.size else 0
     return {"time_s": t, "horizontal_m": horiz, "detour_s": (horiz - path_bound_m) / v_h,
             "slow_s": t - horiz / v_h, "first_descent_s": float(below[0] * step_s) if below.size else math.nan,
-            "vertical_end_s": t - (moving[-1] + 1) * step_s if moving.size else t}
+            "stalled_s": float(np.sum(step_m[:end] <= 0.1 * step_s) * step_s),
+            "vertical_end_s": t - end * step_s}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -158,7 +162,7 @@ def main(argv: list[str] | None = None) -> int:
           f"vertical, arrival within {ob.ARRIVAL_M} m: {bound_s:.2f} s ({flown_m:.2f} m flown)")
     print()
     head = (f"{'policy':<24} {'ok':>5} {'time (s)':>9} {'over bound':>10} {'path (m)':>9} "
-            f"{'detour (s)':>10} {'slow (s)':>9} {'descent at (s)':>14} {'vertical end (s)':>16}")
+            f"{'detour (s)':>10} {'slow (s)':>9} {'stalled (s)':>11} {'descent at (s)':>14} {'vertical end (s)':>16}")
     print(head)
     print("-" * len(head))
     for spec in [p for p in args.policies.split(",") if p]:
@@ -174,7 +178,8 @@ def main(argv: list[str] | None = None) -> int:
         med = {k: float(np.median([s[k] for s in splits])) for k in splits[0]}
         print(f"{spec:<24} {len(splits):>2}/{args.trials:<2} {med['time_s']:>9.2f} "
               f"{med['time_s'] - bound_s:>10.2f} {med['horizontal_m']:>9.2f} {med['detour_s']:>10.2f} "
-              f"{med['slow_s']:>9.2f} {med['first_descent_s']:>14.2f} {med['vertical_end_s']:>16.2f}")
+              f"{med['slow_s']:>9.2f} {med['stalled_s']:>11.2f} {med['first_descent_s']:>14.2f} "
+              f"{med['vertical_end_s']:>16.2f}")
     print("\nmedians over the successful trials; time = steps x", ob.STEP_S, "s (t_air + t_water)")
     return 0
 

@@ -49,3 +49,15 @@ def test_env1_path_goes_round_the_column_inflated_by_the_collision_range():
     assert 4.4 < by_hand < 4.6
     assert by_hand - 0.05 <= grid <= by_hand * budget.GRID_STRETCH + 0.05
     assert grid / budget.GRID_STRETCH <= by_hand + 0.05  # the bound's path stays below the true one
+
+
+def test_flight_split_counts_stalls_and_the_vertical_end():
+    # 10 steps at 0.25 m/s, 3 stopped, 5 more at 0.25 m/s, then 4 straight down (0.2 s steps)
+    xs = np.concatenate([np.arange(11) * 0.05, np.full(3, 0.5), 0.5 + np.arange(1, 6) * 0.05, np.full(4, 0.75)])
+    zs = np.concatenate([np.full(19, 1.0), 1.0 - np.arange(1, 5) * 0.05])
+    traj = np.stack([xs, np.zeros_like(xs), zs], axis=1)
+    s = budget.flight_split(traj, 0.75, 0.2, 0.25)
+    assert abs(s["time_s"] - 22 * 0.2) < 1e-9 and abs(s["horizontal_m"] - 0.75) < 1e-9
+    assert abs(s["stalled_s"] - 3 * 0.2) < 1e-9 and abs(s["vertical_end_s"] - 4 * 0.2) < 1e-9
+    assert abs(s["detour_s"]) < 1e-9 and abs(s["slow_s"] - (22 * 0.2 - 0.75 / 0.25)) < 1e-9
+    assert abs(s["first_descent_s"] - 21 * 0.2) < 1e-9  # more than 0.1 m below the start: the third down step
