@@ -4,7 +4,7 @@ env1 air-water, EKF in the loop, evaluation seed 0: the figures docs/navigation.
 bba-glide-late's 2 m by. inf is bba-glide itself (the descent begins at once).
 
     .venv/bin/python benchmarks/bba_descent_sweep.py [--values 0.5,1,1.5,2,3,inf]
-        [--env1-trials 10] [--climb-first-m 1.0] [--workers 1] [--json FILE]
+        [--env1-trials 10] [--trials-per-scenario 1] [--climb-first-m 1.0] [--workers 1] [--json FILE]
 
 Any other field of BbaParams can be swept the same way from any variant, e.g.
     .venv/bin/python benchmarks/bba_descent_sweep.py --base bba-glide-late --param above_target_m --values 1.3,1,0.7
@@ -34,6 +34,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--param", default="descend_within_m", help="the BbaParams field swept")
     ap.add_argument("--values", default="0.5,1,1.5,2,3,inf", help="the field's values, comma-separated")
     ap.add_argument("--env1-trials", type=int, default=10, help="env1 air-water trials per value")
+    ap.add_argument("--trials-per-scenario", type=int, default=1,
+                    help="validation trials per scenario and task (default 1)")
     ap.add_argument("--climb-first-m", type=float, default=None,
                     help="climb_first_m for every value (default: bba-glide's)")
     ap.add_argument("--workers", type=int, default=1)
@@ -64,7 +66,8 @@ def main(argv: list[str] | None = None) -> int:
     for v in values:
         name = f"{args.base}@{args.param}={v:g}"
         BBA_VARIANTS[name] = replace(base, **{args.param: v})
-        suite = run_suite(name, "validation", files, localization="ekf", workers=args.workers, progress=False)
+        suite = run_suite(name, "validation", files, trials_per_scenario=args.trials_per_scenario,
+                          localization="ekf", workers=args.workers, progress=False)
         env1 = run_row(name, "env1", "air-water", trials=args.env1_trials, seed=0, localization="ekf",
                        workers=args.workers, progress=False)[0]
         time_s = (env1["t_air_mean"] + env1["t_water_mean"]) if env1["successes"] else math.nan
