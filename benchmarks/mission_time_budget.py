@@ -48,6 +48,8 @@ def free_grid(scenario, z_lo: float, z_hi: float, grid_m: float,
     free = np.zeros((len(xs), len(ys)), bool)
     for i, x in enumerate(xs):
         for j, y in enumerate(ys):
+            # not Scenario.clearance: it also counts the floor and the top, which bound the
+            # heights sampled, not the horizontal way
             walls = min(hx - abs(x), hy - abs(y))
             if walls < margin_m:
                 continue
