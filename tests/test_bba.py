@@ -137,3 +137,17 @@ def test_glide_late_keeps_the_leg_in_air_where_bba_glide_dives_under_a_pipe_rack
     far = horiz > 2.1
     assert far[:20].all() and np.abs(traj[far, 2] - traj[0, 2]).max() < 0.1
     assert (traj[far, 2] > 0.0).all() and traj[-1, 2] < -1.2
+
+
+@pytest.mark.parametrize("task", ["air-water", "water-air"])
+def test_glide_near_is_glide_late_following_contours_nearer_and_flies_env2(task):
+    """bba-glide-near differs from bba-glide-late in follow_m alone (0.8 m against 1 m: the
+    contour distance and the look-ahead), and it still flies env2's half wall and pipe."""
+    from dataclasses import replace
+
+    from huauv_stack.companion.bba import BBA_VARIANTS
+    from huauv_stack.learn.evaluation import run_trial
+
+    assert BBA_VARIANTS["bba-glide-near"] == replace(BBA_VARIANTS["bba-glide-late"], follow_m=0.8)
+    r = run_trial("bba-glide-near", "env2", task, 0, "ekf")
+    assert r.success, r.end

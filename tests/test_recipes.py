@@ -61,3 +61,13 @@ def test_every_bundled_student_was_taught_by_the_recipes_demonstrator(algo):
     bundled = RECIPES.parents[1] / "huauv_stack" / "bundled" / algo / "train.toml"
     _, _, imitation = _read_config_file(str(bundled))
     assert imitation == recipe_imitation
+
+
+def test_probe_near_recipe_is_the_single_recipe_but_its_demonstrator():
+    base = _read_config_file(str(RECIPES / "bundled_single.toml"))
+    probe = _read_config_file(str(RECIPES / "probe_near_single.toml"))
+    assert probe[2].pop("demonstrator") == "bba-glide-near"
+    base[2].pop("demonstrator")
+    assert probe == base
+    for algo in ("td3-lstm", "sac-lstm"):
+        config_from_dict(algo_module(algo).Config, probe[0], "probe_near_single.toml")

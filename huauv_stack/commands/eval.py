@@ -10,14 +10,14 @@ from huauv_stack.commands.outputs import finite_json, output_dir, output_file
 from huauv_stack.errors import UserError
 
 # evaluation.TABLE_POLICIES, not imported here so that the CLI starts light (tests/test_eval.py)
-TABLE_POLICIES = "td3-lstm,sac-lstm,ddpg-mlp,sac-mlp,bba,bba-glide,bba-glide-late"
+TABLE_POLICIES = "td3-lstm,sac-lstm,ddpg-mlp,sac-mlp,bba,bba-glide,bba-glide-late,bba-glide-near"
 SUITE_DIR = Path("out") / "suites"  # generated suite scenarios as TOML, one folder per suite
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser("eval", help="evaluate a policy over N trials (the paper's protocol)")
     p.add_argument("--policy", default="bba",
-                   help="bba, bba-glide, bba-glide-late, bundled:NAME, a policy .npz, a run folder "
+                   help="bba, bba-glide, bba-glide-late, bba-glide-near, bundled:NAME, a policy .npz, a run folder "
                         "(its policy.npz) or an .onnx")
     p.add_argument("--scenario", default=None, help="scenario name or TOML path (default: env1)")
     p.add_argument("--task", default=None, choices=["air-water", "water-air"],
@@ -32,7 +32,7 @@ def add_parser(sub) -> None:
     p.add_argument("--table", action="store_true", help="run or collect all rows, print Table I")
     p.add_argument("--results-dir", default="out/eval", help="where --table keeps row JSON and plots")
     p.add_argument("--policies", default=None,
-                   help="rows of --table (bundled names, bba, bba-glide and bba-glide-late; default: "
+                   help="rows of --table (bundled names, bba and its variants; default: "
                         f"{TABLE_POLICIES}); with --suite: policies evaluated beside --policy")
     p.add_argument("--suite", choices=["validation", "test", "train"],
                    help="every scenario of a generated suite (docs/scenarios.md), both tasks unless --task; "
