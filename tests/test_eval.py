@@ -129,10 +129,11 @@ def test_end_reason_names_the_rule_the_sensor_and_the_manoeuvre():
 
 def test_the_cli_table_default_names_the_evaluation_table_policies():
     """`huauv eval --table`'s default rows (kept in the light CLI module, which does not import
-    the evaluation) are evaluation.TABLE_POLICIES, the BBA variants among them."""
+    the evaluation) are evaluation.TABLE_POLICIES, the BBA variants among them but the probes'."""
     from huauv_stack.commands import eval as eval_cmd
+    from huauv_stack.companion.bba import PROBE_VARIANTS
     from huauv_stack.companion.loader import BBA_SPECS
     from huauv_stack.learn import evaluation
 
     assert eval_cmd.TABLE_POLICIES.split(",") == list(evaluation.TABLE_POLICIES)
-    assert set(BBA_SPECS) <= set(evaluation.TABLE_POLICIES)
+    assert set(BBA_SPECS) - set(PROBE_VARIANTS) <= set(evaluation.TABLE_POLICIES)

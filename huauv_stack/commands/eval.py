@@ -10,15 +10,15 @@ from huauv_stack.commands.outputs import finite_json, output_dir, output_file
 from huauv_stack.errors import UserError
 
 # evaluation.TABLE_POLICIES, not imported here so that the CLI starts light (tests/test_eval.py)
-TABLE_POLICIES = "td3-lstm,sac-lstm,ddpg-mlp,sac-mlp,bba,bba-glide,bba-glide-late,bba-glide-near"
+TABLE_POLICIES = "td3-lstm,sac-lstm,ddpg-mlp,sac-mlp,bba,bba-glide,bba-glide-late"
 SUITE_DIR = Path("out") / "suites"  # generated suite scenarios as TOML, one folder per suite
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser("eval", help="evaluate a policy over N trials (the paper's protocol)")
     p.add_argument("--policy", default="bba",
-                   help="bba, bba-glide, bba-glide-late, bba-glide-near, bundled:NAME, a policy .npz, a run folder "
-                        "(its policy.npz) or an .onnx")
+                   help="bba, bba-glide, bba-glide-late (or another BBA variant), bundled:NAME, a policy .npz, a run "
+                        "folder (its policy.npz) or an .onnx")
     p.add_argument("--scenario", default=None, help="scenario name or TOML path (default: env1)")
     p.add_argument("--task", default=None, choices=["air-water", "water-air"],
                    help="the scenario's task: its start and target (default: air-water; with --suite: both)")

@@ -44,8 +44,8 @@ def add_parser(sub) -> None:
                    help="autopilot URL (pymavlink): udpout:HOST:PORT (default udpout:127.0.0.1:14550, "
                         "the SITL's default), udpin:, tcp:HOST:PORT, or a serial device")
     p.add_argument("--policy", default="bba",
-                   help="bba, bba-glide, bba-glide-late, bba-glide-near, bundled:NAME, a policy .npz, a run folder "
-                        "(its policy.npz) or an .onnx")
+                   help="bba, bba-glide, bba-glide-late (or another BBA variant), bundled:NAME, a policy .npz, a run "
+                        "folder (its policy.npz) or an .onnx")
     p.add_argument("--target", default=None, metavar="X,Y,Z",
                    help="target in the world frame (m; x east, y north, z up, origin on the water surface)")
     p.add_argument("--scenario", default=None, help="take the water level (and, with --task, the target) "

@@ -197,14 +197,17 @@ class BBA:
 
 # The navigators a policy spec or a demonstrator name can give: the paper's BBA and the
 # observation-only variants that the learned policies are taught by (docs/navigation.md).
-# bba-glide-near follows contours 0.8 m off instead of 1 m: on the validation suite, three
-# trials per scenario, 217/240 against bba-glide-late's 211/240 (benchmarks/bba_descent_sweep.py)
 BBA_VARIANTS: dict[str, BbaParams] = {
     "bba": BbaParams(),
     "bba-glide": BbaParams(glide=True),
     "bba-glide-late": BbaParams(glide=True, descend_within_m=2.0),
     "bba-glide-near": BbaParams(glide=True, descend_within_m=2.0, follow_m=0.8),
 }
+# Teachers measured by a probe recipe (benchmarks/recipes/probe_*.toml) and not adopted, kept
+# so that the probe's command runs again; not Table I rows. bba-glide-near follows contours
+# 0.8 m off instead of 1 m: 217/240 on the validation suite (three trials per scenario) against
+# bba-glide-late's 211/240, but its students scored lower (docs/agents.md, "A nearer teacher")
+PROBE_VARIANTS = ("bba-glide-near",)
 
 
 def make_bba(name: str) -> BBA:
