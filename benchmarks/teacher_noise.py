@@ -27,33 +27,12 @@ import multiprocessing as mp
 import sys
 import time
 from collections import Counter
-from dataclasses import fields, replace
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 NOISE_STREAM = 7  # second word of the noise generator's seed, so it never equals the env's stream
-
-
-def variant_params(spec: str):
-    """BbaParams of a registry name or of BASE@FIELD=VALUE[;FIELD=VALUE]; ValueError naming the fault."""
-    from huauv_stack.companion.bba import BBA_VARIANTS
-
-    base, _, changes = spec.partition("@")
-    if base not in BBA_VARIANTS:
-        raise ValueError(f"{spec!r}: no BBA variant {base!r} (choose from {', '.join(BBA_VARIANTS)})")
-    params = BBA_VARIANTS[base]
-    numeric = {f.name for f in fields(params) if f.type in ("float", float)}
-    for change in filter(None, changes.split(";")):
-        name, eq, value = change.partition("=")
-        if not eq or name not in numeric:
-            raise ValueError(f"{spec!r}: {change!r} is not FIELD=VALUE of a number field of BbaParams")
-        try:
-            params = replace(params, **{name: float(value)})
-        except ValueError:
-            raise ValueError(f"{spec!r}: {value!r} is not a number") from None
-    return params
 
 
 _ENVS: dict = {}
@@ -96,6 +75,7 @@ def run(variants: list[str], noises: list[float], files: list[Path], trials_per_
     """One row per (variant, noise): validation successes, trials and the misses by reason."""
     from tqdm import tqdm
 
+    from huauv_stack.companion.bba import variant_params
     from huauv_stack.learn.evaluation import TRIAL_SEED_STRIDE
 
     seeds = [0 * TRIAL_SEED_STRIDE + i for i in range(trials_per_scenario)]
@@ -104,7 +84,7 @@ def run(variants: list[str], noises: list[float], files: list[Path], trials_per_
     pool = mp.get_context("fork").Pool(workers) if workers > 1 else None
     try:
         for spec in variants:
-            params = variant_params(spec)
+            params = variant_params(spec)  # checked by main
             for std in noises:
                 jobs = [(params, f, t, s, std) for f, t in cells for s in seeds]
                 it = pool.imap(noisy_trial, jobs) if pool else map(noisy_trial, jobs)
@@ -144,6 +124,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
     variants = [v.strip() for v in args.variants.split(",") if v.strip()]
+    from huauv_stack.companion.bba import variant_params
+
     try:
         noises = [float(v) for v in args.noise.split(",")]
         for v in variants:

@@ -151,3 +151,20 @@ def test_glide_near_is_glide_late_following_contours_nearer_and_flies_env2(task)
     assert BBA_VARIANTS["bba-glide-near"] == replace(BBA_VARIANTS["bba-glide-late"], follow_m=0.8)
     r = run_trial("bba-glide-near", "env2", task, 0, "ekf")
     assert r.success, r.end
+
+
+def test_variant_specs_are_registry_names_or_field_changes():
+    from dataclasses import replace
+
+    from huauv_stack.companion.bba import BBA_VARIANTS, variant_params
+
+    late = BBA_VARIANTS["bba-glide-late"]
+    assert variant_params("bba-glide-late") == late
+    assert (variant_params("bba-glide-late@follow_m=1.2;corridor_half_m=0.75")
+            == replace(late, follow_m=1.2, corridor_half_m=0.75))
+    with pytest.raises(ValueError, match="no BBA variant 'bba-late'"):
+        variant_params("bba-late")
+    with pytest.raises(ValueError, match="'glide=1'"):
+        variant_params("bba-glide-late@glide=1")  # not a number field
+    with pytest.raises(ValueError, match="'x' is not a number"):
+        variant_params("bba-glide-late@follow_m=x")

@@ -2,7 +2,6 @@
 noisy trials are reproducible and really perturbed (the proxy for a teacher's students)."""
 
 import importlib.util
-from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -14,19 +13,6 @@ ROOT = Path(__file__).resolve().parents[1]
 _spec = importlib.util.spec_from_file_location("teacher_noise", ROOT / "benchmarks" / "teacher_noise.py")
 teacher_noise = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(teacher_noise)
-
-
-def test_variant_specs_are_registry_names_or_field_changes():
-    late = BBA_VARIANTS["bba-glide-late"]
-    assert teacher_noise.variant_params("bba-glide-late") == late
-    assert (teacher_noise.variant_params("bba-glide-late@follow_m=1.2;corridor_half_m=0.75")
-            == replace(late, follow_m=1.2, corridor_half_m=0.75))
-    with pytest.raises(ValueError, match="no BBA variant 'bba-late'"):
-        teacher_noise.variant_params("bba-late")
-    with pytest.raises(ValueError, match="'glide=1'"):
-        teacher_noise.variant_params("bba-glide-late@glide=1")  # not a number field
-    with pytest.raises(ValueError, match="'x' is not a number"):
-        teacher_noise.variant_params("bba-glide-late@follow_m=x")
 
 
 @pytest.fixture(scope="module")

@@ -18,7 +18,7 @@ depth sensor). Thresholds are parameters.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
@@ -208,6 +208,25 @@ BBA_VARIANTS: dict[str, BbaParams] = {
 # 0.8 m off instead of 1 m: 217/240 on the validation suite (three trials per scenario) against
 # bba-glide-late's 211/240, but its students scored lower (docs/agents.md, "A nearer teacher")
 PROBE_VARIANTS = ("bba-glide-near",)
+
+
+def variant_params(spec: str) -> BbaParams:
+    """BbaParams of a BBA_VARIANTS name or of BASE@FIELD=VALUE[;FIELD=VALUE] (number fields of
+    one variant changed, as the benchmarks sweep them); ValueError naming the fault."""
+    base, _, changes = spec.partition("@")
+    if base not in BBA_VARIANTS:
+        raise ValueError(f"{spec!r}: no BBA variant {base!r} (choose from {', '.join(BBA_VARIANTS)})")
+    params = BBA_VARIANTS[base]
+    numeric = {f.name for f in fields(params) if f.type in ("float", float)}
+    for change in filter(None, changes.split(";")):
+        name, eq, value = change.partition("=")
+        if not eq or name not in numeric:
+            raise ValueError(f"{spec!r}: {change!r} is not FIELD=VALUE of a number field of BbaParams")
+        try:
+            params = replace(params, **{name: float(value)})
+        except ValueError:
+            raise ValueError(f"{spec!r}: {value!r} is not a number") from None
+    return params
 
 
 def make_bba(name: str) -> BBA:
