@@ -2,7 +2,8 @@
 with the supervisor's collision rule as it is, as it was, and as it could be, side by side:
 distance alone (0.8 m in, 1.1 m clear: `collision_floor_m=0.8 collision_ttc_s=0`), the time to
 collision (the default), and the time to collision with the hand-back judged over a 2 s window
-down to 0.6 m (`handback_window_s=2 handback_range_m=0.6`; not the default, docs/supervisor.md).
+down to 0.6 m (`handback_window_s=2 handback_range_m=0.6`; not the default, docs/supervisor.md),
+and the default with the hand-over's closing speed fitted over 2 s (`imminent_window_s=2`).
 Prints a markdown table of successes, collisions and the learned policy's share of the steps;
 every cell is a row the command computed (docs/supervisor.md quotes its output).
 
@@ -29,6 +30,7 @@ RULES = {
     "distance alone (before)": ("collision_floor_m=0.8", "collision_ttc_s=0"),
     "time to collision (the default)": (),
     "and the hand-back over a 2 s window at 0.6 m": ("handback_window_s=2", "handback_range_m=0.6"),
+    "the default with the hand-over's closing speed over 2 s": ("imminent_window_s=2",),
 }
 
 

@@ -158,6 +158,24 @@ def test_closing_in_fires_on_the_time_to_collision():
     assert slow.switches[0].reasons[0] == "collision_imminent: closest range 0.590 m < 0.6 m"
 
 
+def test_the_hand_over_window_reads_range_noise_as_still_and_still_sees_an_approach():
+    """imminent_window_s 2: collision_imminent's closing speed fitted over 2 s, once the ranges
+    span 1 s. Beside a wall at 0.66 m with the sensor's 2 cm of noise, the smoothed one-step
+    speed flags steps of every run; the fit flags none after its first second. An approach at
+    0.5 m/s is caught at the same step as by the one-step rule: the first inside collision_range_m."""
+    fitted = SupervisorParams(imminent_window_s=2.0)
+    for seed in range(5):
+        noise = np.clip(np.random.default_rng(seed).normal(0.0, 0.02, 100), -0.055, 0.1)  # above the floor
+        flagged = {}
+        for params in (P, fitted):
+            sup = Supervisor(params)
+            faults = [sup.step(h(rng=0.66 + e)).faults for e in noise]
+            flagged[params.imminent_window_s] = [k for k, f in enumerate(faults) if k >= 5 and f]
+        assert len(flagged[0.0]) >= 3 and flagged[2.0] == [], (seed, flagged)
+    approach = [h(rng=r) for r in (1.5, 1.4, 1.3, 1.2, 1.1, 1.0, 0.9, 0.8, 0.7)]
+    assert modes(Supervisor(fitted), approach) == modes(Supervisor(), approach) == ["policy"] * 8 + ["bba"]
+
+
 def test_a_range_jump_at_the_sensor_switch_is_not_motion():
     # diving: the lidar's 1.44 m, then the forward sonar's 0.75 m on the next step
     sup = Supervisor()

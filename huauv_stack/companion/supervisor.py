@@ -81,6 +81,9 @@ class SupervisorParams:
     handback_window_s: float = param(
         0.0, "s", 0.0, 10.0, "> 0: the hand-back judges the closing speed over this window (least squares) "
         "and not the imminent faults; 0: the one-step speed of collision_imminent, and no imminent fault")
+    imminent_window_s: float = param(
+        0.0, "s", 0.0, 10.0, "> 0: collision_imminent's closing speed is fitted over this window (least squares) "
+        "once one sensor's ranges span half of it; 0: the one-step speed, smoothed")
     link_stale_s: float = param(0.6, "s", 0.05, 10.0, "telemetry older than this: stale, the BBA flies")
     link_lost_s: float = param(1.5, "s", 0.1, 60.0, "no telemetry for this long: lost link failsafe")
     lost_hold_s: float = param(2.0, "s", 0.0, 120.0, "on a lost link, hold this long before surfacing")
@@ -362,15 +365,19 @@ class Supervisor:
         self._last_range_m, self._last_sensor = r, h.range_sensor
         if math.isfinite(r):
             self._recent.append((self.t_s, r))
-        self._recent = [(t, x) for t, x in self._recent if self.t_s - t <= self.p.handback_window_s + 1e-9]
+        keep_s = max(self.p.handback_window_s, self.p.imminent_window_s)
+        self._recent = [(t, x) for t, x in self._recent if self.t_s - t <= keep_s + 1e-9]
 
-    def window_closing_mps(self) -> float:
-        """The closest range's fall per second over the last handback_window_s (least squares; 0
-        with fewer than 3 ranges). Over 10 steps the 2 cm range noise is a few mm/s, where the
-        one-step estimate reads it as 0.1 m/s: a BBA following a wall at 0.65 m looks still, as it is."""
-        if len(self._recent) < 3:
+    def window_closing_mps(self, window_s: float | None = None) -> float:
+        """The closest range's fall per second over the last window_s (default handback_window_s;
+        least squares; 0 with fewer than 3 ranges). Over 10 steps the 2 cm range noise is a few
+        mm/s, where the one-step estimate reads it as 0.1 m/s: a BBA following a wall at 0.65 m
+        looks still, as it is."""
+        w = self.p.handback_window_s if window_s is None else window_s
+        recent = [(t, x) for t, x in self._recent if self.t_s - t <= w + 1e-9]
+        if len(recent) < 3:
             return 0.0
-        t, r = np.array(self._recent).T
+        t, r = np.array(recent).T
         t = t - t.mean()
         return float(-(t @ (r - r.mean())) / (t @ t)) if t @ t > 0.0 else 0.0
 
@@ -384,9 +391,17 @@ class Supervisor:
         p = self.p
         if r < p.collision_floor_m:
             return f"collision_imminent: closest range {r:.3f} m < {p.collision_floor_m:g} m"
-        ttc = self.time_to_collision_s(r)
+        # imminent_window_s > 0: the fitted speed, which the range noise moves a few mm/s, where
+        # the smoothed one-step speed reads it as 0.1 m/s (benchmarks/teacher_share.py). A fit of
+        # three or four ranges is as noisy as the one-step speed: until the ranges of this sensor
+        # span half the window (after a start or a sensor switch), the one-step speed it is
+        v = self.closing_mps
+        if p.imminent_window_s > 0.0 and self._recent and \
+                self.t_s - self._recent[0][0] >= 0.5 * p.imminent_window_s - 1e-9:
+            v = self.window_closing_mps(p.imminent_window_s)
+        ttc = self.time_to_collision_s(r, v)
         if r < p.collision_range_m and ttc < p.collision_ttc_s:
-            return (f"collision_imminent: closest range {r:.3f} m closing at {self.closing_mps:.2f} m/s, "
+            return (f"collision_imminent: closest range {r:.3f} m closing at {v:.2f} m/s, "
                     f"{ttc:.1f} s from {ob.COLLISION_RANGE_M:g} m < {p.collision_ttc_s:g} s")
         return None
 
