@@ -16,13 +16,15 @@ def _demo(tmp_path, policy: str, *extra: str) -> subprocess.CompletedProcess:
 
 
 def test_demo_flies_both_legs(tmp_path):
-    # the machinery with the BBA (the bundled policy's own quality is the evaluation's to show)
-    r = _demo(tmp_path, "bba", "--require-arrival")  # exit 1 if a leg missed its target
-    assert r.returncode == 0, (r.stdout + r.stderr)[-3000:]
+    # the machinery with the BBA (the bundled policy's own quality is the evaluation's to show),
+    # and a supervisor override passed on to both legs' navigator
+    r = _demo(tmp_path, "bba", "--require-arrival", "--supervisor-param", "imminent_window_s=2")
+    assert r.returncode == 0, (r.stdout + r.stderr)[-3000:]  # exit 1 if a leg missed its target
     assert "2/2 legs reached the target" in r.stdout
     for leg in ("leg1_air-water", "leg2_water-air"):
         m = json.loads((tmp_path / f"{leg}.json").read_text())
         assert m["outcome"] == "arrived" and m["final_distance_autopilot_m"] < 0.6
+        assert m["supervisor"]["params"]["imminent_window_s"] == 2.0
         assert (tmp_path / f"{leg}.tlog").stat().st_size > 10_000
     for png in ("env2_air-water.png", "env2_water-air.png"):
         assert (tmp_path / png).stat().st_size > 10_000
@@ -57,3 +59,9 @@ def test_demo_says_who_flew(tmp_path):
     assert f"the learned policy flew {tot['policy']} of {flown} steps" in r.stdout
     assert f"the BBA fallback {tot['bba']}" in r.stdout
     assert (tmp_path / "env2_air-water.png").stat().st_size > 10_000
+
+
+def test_a_bad_supervisor_param_is_refused_before_anything_starts(tmp_path):
+    r = _demo(tmp_path / "out", "bba", "--supervisor-param", "imminent_window_s=20")
+    assert r.returncode == 2 and "--supervisor-param" in r.stderr and "imminent_window_s" in r.stderr, r.stderr
+    assert not (tmp_path / "out").exists()  # no SITL started, no folder made

@@ -40,6 +40,9 @@ def add_parser(sub) -> None:
     p.add_argument("--speedup", default="10", help="SITL speed (1 = real time, 'max'); lockstep when not 1")
     p.add_argument("--out", default="out/demo", help="folder for the plots, tlogs and summaries")
     p.add_argument("--seed", type=int, default=0, help="the SITL's seed (wind and sensor noise)")
+    p.add_argument("--supervisor-param", action="append", default=[], metavar="NAME=VALUE",
+                   help="override a supervisor parameter for both legs (docs/supervisor.md), repeatable, as "
+                        "huauv fly takes it")
     p.add_argument("--require-arrival", action="store_true",
                    help="exit 1 unless both legs reach their targets (by default a demo that ran exits 0 and "
                         "its summary says how each leg ended)")
@@ -113,6 +116,13 @@ def run(args) -> int:
         learned = load_nav_policy(policy).learned  # a bad spec: one line, before anything starts
     except UserError as err:
         raise UserError(f"--policy {err}") from None
+    if args.supervisor_param:
+        from huauv_stack.companion.supervisor import SupervisorParams
+
+        try:
+            SupervisorParams().with_overrides(args.supervisor_param)  # a bad one: one line, before anything starts
+        except ValueError as err:
+            raise UserError(f"--supervisor-param: {err}") from None
     out = output_dir(args.out, "--out")
     from firmware_bridge.link import free_udp_port  # pymavlink: only when the demo runs
 
@@ -137,6 +147,8 @@ def run(args) -> int:
             cmd = [*py, "fly", "--mavlink", f"udpout:127.0.0.1:{port}", "--policy", policy, "--scenario",
                    args.scenario, "--task", task, "--json", f"{stem}.json", "--trace", f"{stem}.npz",
                    "--tlog", f"{stem}.tlog"]
+            for item in args.supervisor_param:
+                cmd += ["--supervisor-param", item]
             if i == 0:
                 cmd.append("--no-disarm")  # the second leg goes on from here
             r = subprocess.run(cmd, env=env)
