@@ -9,6 +9,7 @@ every cell is a row the command computed (docs/supervisor.md quotes its output).
 
     .venv/bin/python benchmarks/supervisor_share.py [--trials 20] [--workers 1]
         [--policies sac-lstm,td3-lstm] [--scenarios env1,env2] [--localization ekf] [--json FILE]
+    .venv/bin/python benchmarks/supervisor_share.py --suite validation [--trials 1]   # 40 scenes pooled
     .venv/bin/python benchmarks/supervisor_share.py --print FILE   # the table of a saved --json
 
 A cell: arrivals, collisions, the policy's mean share of the steps (the lowest trial's), and the
@@ -39,6 +40,19 @@ def cell(row: dict) -> str:
             f"({100 * row['policy_share_min']:.0f} %), {row['arrived_policy_90']}")
 
 
+def pooled(rows: list[dict], scenario: str) -> dict:
+    """Rows of one (policy, task, rule) over several scenarios as one: the counts summed, the
+    share's mean weighted by trials, its minimum the lowest."""
+    n = sum(r["trials"] for r in rows)
+    return {**rows[0], "scenario": scenario, "trials": n,
+            **{k: sum(r[k] for r in rows) for k in ("successes", "collisions", "timeouts", "arrived_policy_90")},
+            "policy_share_mean": sum(r["policy_share_mean"] * r["trials"] for r in rows) / n,
+            "policy_share_min": min(r["policy_share_min"] for r in rows),
+            "misses": {k: sum((r.get("misses") or {}).get(k, 0) for r in rows)
+                       for k in {k for r in rows for k in (r.get("misses") or {})}},
+            "scenarios": [r["scenario"] for r in rows]}
+
+
 def table(rows: list[dict]) -> list[str]:
     """One line per (policy, scenario, task), one cell per rule, in the order the rows came."""
     head = "| policy | scenario | task | " + " | ".join(RULES) + " |"
@@ -58,6 +72,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--workers", type=int, default=1)
     p.add_argument("--policies", default="sac-lstm,td3-lstm", help="bundled names")
     p.add_argument("--scenarios", default="env1,env2")
+    p.add_argument("--suite", choices=["validation"], default=None,
+                   help="instead of --scenarios: every scenario of the suite, --trials each, pooled per task")
     p.add_argument("--localization", default="ekf", choices=["truth", "ekf"])
     p.add_argument("--json", metavar="FILE", help="write every row here")
     p.add_argument("--print", dest="print_json", metavar="FILE", help="print the table of a saved --json and stop")
@@ -68,17 +84,19 @@ def main(argv: list[str] | None = None) -> int:
         print(f"# {rows[0]['trials']} trials per cell, localization {rows[0]['localization']}, evaluation seed "
               f"{rows[0]['seed']}, commit {str(rows[0]['commit'])[:12]}")
         return 0
-    from huauv_stack.learn.evaluation import run_row
+    from huauv_stack.learn.evaluation import run_row, write_suite_scenarios
 
+    groups = ({a.suite: [str(f) for f in write_suite_scenarios(a.suite, ROOT / "out" / "suites" / a.suite)]}
+              if a.suite else {s: [s] for s in a.scenarios.split(",")})
     rows = []
     t0 = time.perf_counter()
     for name in a.policies.split(","):
-        for scenario in a.scenarios.split(","):
+        for group, scenarios in groups.items():
             for task in ("air-water", "water-air"):
                 for rule, overrides in RULES.items():
-                    row, _ = run_row(f"bundled:{name}", scenario, task, a.trials, 0, a.localization, a.workers,
-                                     progress=False, supervisor=overrides)
-                    rows.append({**row, "rule": rule})
+                    cells = [run_row(f"bundled:{name}", sc, task, a.trials, 0, a.localization, a.workers,
+                                     progress=False, supervisor=overrides)[0] for sc in scenarios]
+                    rows.append({**(pooled(cells, group) if a.suite else cells[0]), "rule": rule})
                 print(table(rows)[-1], flush=True)
     print("\n".join(table(rows)))
     print(f"# {a.trials} trials per cell, localization {a.localization}, evaluation seed 0; "
