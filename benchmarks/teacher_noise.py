@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing as mp
 import sys
 import time
 from collections import Counter
@@ -76,29 +75,23 @@ def run(variants: list[str], noises: list[float], files: list[Path], trials_per_
     from tqdm import tqdm
 
     from huauv_stack.companion.bba import variant_params
-    from huauv_stack.learn.evaluation import TRIAL_SEED_STRIDE
+    from huauv_stack.learn.evaluation import TRIAL_SEED_STRIDE, trial_map
 
     seeds = [0 * TRIAL_SEED_STRIDE + i for i in range(trials_per_scenario)]
     cells = [(str(f), t) for f in files for t in ("air-water", "water-air")]
     rows = []
-    pool = mp.get_context("fork").Pool(workers) if workers > 1 else None
-    try:
+    with trial_map(workers) as fly:
         for spec in variants:
             params = variant_params(spec)  # checked by main
             for std in noises:
                 jobs = [(params, f, t, s, std) for f, t in cells for s in seeds]
-                it = pool.imap(noisy_trial, jobs) if pool else map(noisy_trial, jobs)
-                results = list(tqdm(it, total=len(jobs), desc=f"{spec} noise {std:g}", disable=not progress,
-                                    leave=False))
+                results = list(tqdm(fly(noisy_trial, jobs), total=len(jobs), desc=f"{spec} noise {std:g}",
+                                    disable=not progress, leave=False))
                 misses = Counter(end for ok, end in results if not ok)
                 by_task = {t: sum(ok for (_, _, tt, *_), (ok, _) in zip(jobs, results, strict=True) if tt == t)
                            for t in ("air-water", "water-air")}
                 rows.append({"variant": spec, "noise_std": std, "successes": sum(ok for ok, _ in results),
                              "trials": len(results), "by_task": by_task, "misses": dict(misses.most_common())})
-    finally:
-        if pool is not None:
-            pool.close()
-            pool.join()
     return rows
 
 
@@ -113,9 +106,11 @@ def format_table(rows: list[dict]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from huauv_stack.companion.bba import VARIANT_SPEC, variant_params
+
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--variants", default="bba-glide-late,bba-glide-near",
-                    help="comma-separated: BBA_VARIANTS names or BASE@FIELD=VALUE[;FIELD=VALUE]")
+                    help=f"comma-separated, each {VARIANT_SPEC}")
     ap.add_argument("--noise", default="0,0.3", help="action noise std values (policy units), comma-separated")
     ap.add_argument("--trials-per-scenario", type=int, default=3, help="trials per scenario and task (default 3)")
     ap.add_argument("--scenarios", type=int, default=None, help="only the first N validation scenarios")
@@ -124,8 +119,6 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
     variants = [v.strip() for v in args.variants.split(",") if v.strip()]
-    from huauv_stack.companion.bba import variant_params
-
     try:
         noises = [float(v) for v in args.noise.split(",")]
         for v in variants:

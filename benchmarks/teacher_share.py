@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing as mp
 import re
 import sys
 import time
@@ -97,9 +96,11 @@ def format_table(rows: list[dict]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from huauv_stack.companion.bba import VARIANT_SPEC, variant_params
+
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--teachers", default="bba-glide-late",
-                    help="comma-separated: BBA_VARIANTS names or BASE@FIELD=VALUE[;FIELD=VALUE]")
+                    help=f"comma-separated, each {VARIANT_SPEC}")
     ap.add_argument("--trials", type=int, default=20, help="trials per scenario and task (default 20)")
     ap.add_argument("--scenarios", default="env1,env2", help="comma-separated scenario names or TOML paths")
     ap.add_argument("--no-sensor-noise", action="store_true", help="also fly every cell with noise-free sensors")
@@ -109,9 +110,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, default=None, help="write the rows here")
     args = ap.parse_args(argv)
 
-    from huauv_stack.companion.bba import variant_params
     from huauv_stack.companion.supervisor import SupervisorParams
-    from huauv_stack.learn.evaluation import TRIAL_SEED_STRIDE
+    from huauv_stack.learn.evaluation import TRIAL_SEED_STRIDE, trial_map
     from sim.scenario import ScenarioError, load_scenario
 
     teachers = [t.strip() for t in args.teachers.split(",") if t.strip()]
@@ -127,21 +127,15 @@ def main(argv: list[str] | None = None) -> int:
         ap.error("--teachers and --scenarios must name at least one; --trials and --workers must be >= 1")
     noise_modes = (True, False) if args.no_sensor_noise else (True,)
     t0, rows = time.time(), []
-    pool = mp.get_context("fork").Pool(args.workers) if args.workers > 1 else None
-    try:
+    with trial_map(args.workers) as fly:
         for teacher in teachers:
             for noise in noise_modes:
                 for scenario in scenarios:
                     for task in TASKS:
                         jobs = [(params[teacher], scenario, task, 0 * TRIAL_SEED_STRIDE + i, noise,
                                  tuple(args.supervisor_param)) for i in range(args.trials)]
-                        results = list(pool.imap(supervised_trial, jobs) if pool else map(supervised_trial, jobs))
-                        rows.append(summarize(teacher, scenario, task, noise, results))
+                        rows.append(summarize(teacher, scenario, task, noise, list(fly(supervised_trial, jobs))))
                         print(format_table(rows[-1:]).splitlines()[-1], file=sys.stderr, flush=True)
-    finally:
-        if pool is not None:
-            pool.close()
-            pool.join()
     overrides = " ".join(args.supervisor_param) or "none"
     print(f"EKF, wind, evaluation seed 0, {args.trials} trials per cell; supervisor overrides: {overrides}; "
           f"{time.time() - t0:.0f} s\n")

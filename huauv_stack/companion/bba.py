@@ -210,6 +210,9 @@ BBA_VARIANTS: dict[str, BbaParams] = {
 PROBE_VARIANTS = ("bba-glide-near",)
 
 
+VARIANT_SPEC = "a BBA_VARIANTS name or BASE@FIELD=VALUE[;FIELD=VALUE]"  # what variant_params reads
+
+
 def variant_params(spec: str) -> BbaParams:
     """BbaParams of a BBA_VARIANTS name or of BASE@FIELD=VALUE[;FIELD=VALUE] (number fields of
     one variant changed, as the benchmarks sweep them); ValueError naming the fault."""

@@ -15,6 +15,8 @@ import hashlib
 import math
 import multiprocessing as mp
 from collections import Counter
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -65,6 +67,21 @@ def end_reason(info: dict, truncated: bool, last_cmd: obs_mod.VelocityCommand, n
         manoeuvre = "moving forward"
     unseen = ", outside the ring's plane" if cause == "contact" and nearest_before_m > 1.0 else ""
     return f"{cause} ({info.get('range_sensor') or '?'}), {manoeuvre}{unseen}"
+
+
+@contextmanager
+def trial_map(workers: int) -> Iterator[Callable]:
+    """A map(fn, jobs) that yields results in order, over `workers` forked processes (1: in this
+    process), the pool closed on the way out: for benchmarks that fly their own trial function."""
+    if workers <= 1:
+        yield map
+        return
+    pool = mp.get_context("fork").Pool(workers)
+    try:
+        yield pool.imap
+    finally:
+        pool.close()
+        pool.join()
 
 
 _WORKER_CACHE: dict = {}

@@ -1,0 +1,31 @@
+"""benchmarks/supervisor_share.py: a suite's rows pool into one per task with the counts summed
+and the share weighted by trials, and the table puts each rule's cell in its column."""
+
+import importlib.util
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+_spec = importlib.util.spec_from_file_location("supervisor_share", ROOT / "benchmarks" / "supervisor_share.py")
+share = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(share)
+
+
+def _row(scenario, trials, successes, collisions, mean, low, at90, misses):
+    return {"policy": "bundled:sac-lstm", "scenario": scenario, "task": "air-water", "trials": trials,
+            "successes": successes, "collisions": collisions, "timeouts": trials - successes - collisions,
+            "policy_share_mean": mean, "policy_share_min": low, "arrived_policy_90": at90, "misses": misses}
+
+
+def test_pooled_rows_sum_counts_and_weight_the_share_by_trials():
+    a = _row("a.toml", 3, 3, 0, 0.9, 0.8, 2, {})
+    b = _row("b.toml", 1, 0, 1, 0.5, 0.5, 0, {"contact (sonar), moving forward, policy flying": 1})
+    p = share.pooled([a, b], "validation")
+    assert (p["scenario"], p["trials"], p["successes"], p["collisions"], p["arrived_policy_90"]) == \
+        ("validation", 4, 3, 1, 2)
+    assert p["policy_share_mean"] == (3 * 0.9 + 1 * 0.5) / 4 and p["policy_share_min"] == 0.5
+    assert p["misses"] == {"contact (sonar), moving forward, policy flying": 1}
+    assert p["scenarios"] == ["a.toml", "b.toml"]
+    rules = list(share.RULES)
+    lines = share.table([{**p, "rule": rules[1]}, {**p, "rule": rules[3]}])
+    cell = "3/4, 1, 80 % (50 %), 2"
+    assert lines[-1] == f"| sac-lstm | validation | air-water | - | {cell} | - | {cell} |"
