@@ -1,8 +1,8 @@
 """The one way to load a navigation policy (docs/design.md): the evaluation, the demo and the
 companion's navigator all call `load_nav_policy(spec)`.
 
-spec: "bba" (the paper's behaviour-based algorithm), "bba-glide", "bba-glide-late" and
-"bba-glide-near" (its gliding variants, the demonstrators; BBA_VARIANTS in companion/bba.py), `bundled:NAME` (a
+spec: "bba" (the paper's behaviour-based algorithm) or another name of BBA_VARIANTS in
+companion/bba.py (its gliding variants: the demonstrators and the probe teachers), `bundled:NAME` (a
 folder of huauv_stack/bundled), a policy .npz, a training run folder (its policy.npz) or an
 exported .onnx. Every policy answers `act(obs, context)`: the BBA reads the NavContext, the
 learned ones look at the observation alone.
