@@ -21,7 +21,6 @@ import json
 import math
 import sys
 import time
-from dataclasses import replace
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -48,24 +47,20 @@ def main(argv: list[str] | None = None) -> int:
     if any(not v > 0.0 for v in values):
         ap.error(f"--values: every value must be > 0, got {args.values!r}")
 
-    from dataclasses import fields
-
-    from huauv_stack.companion.bba import BBA_VARIANTS, BbaParams
+    from huauv_stack.companion.bba import BBA_VARIANTS, variant_params
     from huauv_stack.learn.evaluation import run_row, run_suite, write_suite_scenarios
 
-    if args.base not in BBA_VARIANTS:
-        ap.error(f"--base: no BBA variant {args.base!r} (choose from {', '.join(BBA_VARIANTS)})")
-    numeric = [f.name for f in fields(BbaParams) if f.type in ("float", float)]
-    if args.param not in numeric:
-        ap.error(f"--param: not a number field of BbaParams: {args.param!r} (choose from {', '.join(numeric)})")
-    base = BBA_VARIANTS[args.base]
-    if args.climb_first_m is not None:
-        base = replace(base, climb_first_m=args.climb_first_m)
+    climb = f"climb_first_m={args.climb_first_m!r};" if args.climb_first_m is not None else ""
+    try:  # the base variant and the field, checked as every value will be
+        base = variant_params(f"{args.base}@{climb}")
+        variant_params(f"{args.base}@{climb}{args.param}=1")
+    except ValueError as err:
+        ap.error(f"--base/--param/--climb-first-m: {err}")
     files = write_suite_scenarios("validation", ROOT / "out" / "suites" / "validation")
     rows, t0 = [], time.time()
     for v in values:
         name = f"{args.base}@{args.param}={v:g}"
-        BBA_VARIANTS[name] = replace(base, **{args.param: v})
+        BBA_VARIANTS[name] = variant_params(f"{args.base}@{climb}{args.param}={v!r}")
         suite = run_suite(name, "validation", files, trials_per_scenario=args.trials_per_scenario,
                           localization="ekf", workers=args.workers, progress=False)
         env1 = run_row(name, "env1", "air-water", trials=args.env1_trials, seed=0, localization="ekf",

@@ -34,9 +34,6 @@ sys.path.insert(0, str(ROOT))
 NOISE_STREAM = 7  # second word of the noise generator's seed, so it never equals the env's stream
 
 
-_ENVS: dict = {}
-
-
 def noisy_trial(job: tuple) -> tuple[bool, str]:
     """One trial of a BBA whose every executed action carries N(0, noise_std) (policy units,
     clipped to [-1, 1]); returns (arrived, end reason as the evaluation words it)."""
@@ -44,16 +41,12 @@ def noisy_trial(job: tuple) -> tuple[bool, str]:
 
     from huauv_stack.companion import observation as ob
     from huauv_stack.companion.bba import BBA
-    from huauv_stack.learn.env import NavEnv, nav_context
-    from huauv_stack.learn.evaluation import end_reason
+    from huauv_stack.learn.env import nav_context
+    from huauv_stack.learn.evaluation import end_reason, trial_env
     from huauv_stack.learn.imitation import noisy
 
     params, scenario, task, trial_seed, noise_std = job
-    key = (scenario, task)
-    if key not in _ENVS:
-        _ENVS[key] = NavEnv(scenario=scenario, task=task, mode="eval", localization="ekf",
-                            wind=True, sensor_noise=True)
-    env = _ENVS[key]
+    env = trial_env(scenario, task, "ekf")
     bba = BBA(params)
     rng = np.random.default_rng([trial_seed, NOISE_STREAM])
     obs, info = env.reset(seed=trial_seed)

@@ -54,13 +54,13 @@ def supervised_trial(job: tuple) -> dict:
     """One supervised flight of a teacher; returns arrived, collided, steps, the primary's
     steps and the reason of every hand-over to the fallback (numbers replaced by #)."""
     from huauv_stack.companion.supervisor import SupervisedPolicy, SupervisorParams
-    from huauv_stack.learn.env import NavEnv, nav_context
+    from huauv_stack.learn.env import nav_context
+    from huauv_stack.learn.evaluation import trial_env
 
     params, scenario, task, trial_seed, sensor_noise, overrides = job
-    env = NavEnv(scenario=scenario, task=task, mode="eval", localization="ekf", wind=True,
-                 sensor_noise=sensor_noise)
+    env = trial_env(scenario, task, "ekf", sensor_noise)
     teacher = TeacherAsPolicy(params)
-    sup = SupervisedPolicy(teacher, SupervisorParams().with_overrides(list(overrides)))
+    sup = SupervisedPolicy(teacher, SupervisorParams.from_cli(overrides))
     sup.reset()
     obs, info = env.reset(seed=trial_seed)
     while True:

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from huauv_stack.companion.bba import BBA_VARIANTS
-from huauv_stack.learn.evaluation import run_trial, write_suite_scenarios
+from huauv_stack.learn.evaluation import run_trial, trial_env, write_suite_scenarios
 
 ROOT = Path(__file__).resolve().parents[1]
 _spec = importlib.util.spec_from_file_location("teacher_noise", ROOT / "benchmarks" / "teacher_noise.py")
@@ -33,7 +33,7 @@ def test_noisy_trials_repeat_and_differ_from_the_clean_one(first_validation_scen
     job = (late, first_validation_scenario, "air-water", 0, 0.3)
     a, b = teacher_noise.noisy_trial(job), teacher_noise.noisy_trial(job)
     assert a == b
-    env = teacher_noise._ENVS[(first_validation_scenario, "air-water")]
+    env = trial_env(first_validation_scenario, "air-water", "ekf")  # the env the trials flew
     noisy_steps = env.steps
     teacher_noise.noisy_trial((late, first_validation_scenario, "air-water", 0, 0.0))
     assert env.steps != noisy_steps  # the noise changed the flight (its length, at least)

@@ -119,10 +119,7 @@ def run(args) -> int:
     if args.supervisor_param:
         from huauv_stack.companion.supervisor import SupervisorParams
 
-        try:
-            SupervisorParams().with_overrides(args.supervisor_param)  # a bad one: one line, before anything starts
-        except ValueError as err:
-            raise UserError(f"--supervisor-param: {err}") from None
+        SupervisorParams.from_cli(args.supervisor_param)  # a bad one: one line, before anything starts
     out = output_dir(args.out, "--out")
     from firmware_bridge.link import free_udp_port  # pymavlink: only when the demo runs
 

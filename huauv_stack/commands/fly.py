@@ -135,10 +135,7 @@ def run(args) -> int:
     if not args.no_supervisor:
         from huauv_stack.companion.supervisor import SupervisedPolicy, SupervisorParams
 
-        try:
-            params = SupervisorParams().with_overrides(args.supervisor_param)
-        except ValueError as err:
-            raise UserError(f"--supervisor-param: {err}") from None
+        params = SupervisorParams.from_cli(args.supervisor_param)
         # a learned policy flies with the paper's BBA as its fallback; a BBA spec (bba, bba-glide)
         # is itself what flies, under the same checks and failsafe
         supervised = (SupervisedPolicy(policy.policy, params) if policy.learned

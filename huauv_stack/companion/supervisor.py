@@ -111,6 +111,17 @@ class SupervisorParams:
         """A copy with NAME=VALUE overrides (ValueError naming a bad name or value)."""
         return with_overrides(self, items)
 
+    @classmethod
+    def from_cli(cls, items) -> SupervisorParams:
+        """The defaults with `--supervisor-param NAME=VALUE` overrides; a UserError naming the flag
+        and the fault (huauv fly, huauv demo and huauv eval --supervised say it alike)."""
+        from huauv_stack.errors import UserError
+
+        try:
+            return cls().with_overrides(list(items))
+        except ValueError as err:
+            raise UserError(f"--supervisor-param: {err}") from None
+
 
 class Mode(StrEnum):
     POLICY = "policy"

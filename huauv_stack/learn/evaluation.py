@@ -87,13 +87,16 @@ def trial_map(workers: int) -> Iterator[Callable]:
 _WORKER_CACHE: dict = {}
 
 
-def _env_for(scenario: str, task: str, localization: str):
-    key = (scenario, task, localization)
+def trial_env(scenario: str, task: str, localization: str, sensor_noise: bool = True):
+    """The evaluation's env of a (scenario, task): eval mode, wind on, one per worker process
+    (reset(seed) starts every trial afresh); sensor_noise False only for the benchmarks that
+    tell the noise's part apart (benchmarks/teacher_share.py)."""
+    key = (scenario, task, localization, sensor_noise)
     if key not in _WORKER_CACHE:
         from huauv_stack.learn.env import NavEnv
 
         _WORKER_CACHE[key] = NavEnv(
-            scenario=scenario, task=task, mode="eval", localization=localization, wind=True, sensor_noise=True
+            scenario=scenario, task=task, mode="eval", localization=localization, wind=True, sensor_noise=sensor_noise
         )
     return _WORKER_CACHE[key]
 
@@ -116,7 +119,7 @@ def run_trial(policy_spec: str, scenario: str, task: str, trial_seed: int, local
     learned policy flies under the supervisor, the BBA taking over on a fault."""
     from huauv_stack.learn.env import nav_context
 
-    env = _env_for(scenario, task, localization)
+    env = trial_env(scenario, task, localization)
     if supervisor is None:
         key = ("policy", policy_spec)
         if key not in _WORKER_CACHE:
@@ -276,10 +279,7 @@ def row_key(policy: str, scenario: str, task: str, trials: int, seed: int, local
 
         if pf is None:
             raise UserError(f"--supervised: {policy} is a BBA; the supervisor supervises a learned policy")
-        try:
-            key["supervisor"] = asdict(SupervisorParams().with_overrides(list(supervisor)))
-        except ValueError as err:
-            raise UserError(f"--supervisor-param: {err}") from None
+        key["supervisor"] = asdict(SupervisorParams.from_cli(supervisor))
     return key
 
 
