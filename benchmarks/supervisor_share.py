@@ -1,9 +1,11 @@
 """Who flies under the supervisor: for each policy, scenario and task, `huauv eval --supervised`
 with the supervisor's collision rule as it is, as it was, and as it could be, side by side:
 distance alone (0.8 m in, 1.1 m clear: `collision_floor_m=0.8 collision_ttc_s=0`), the time to
-collision (the default), and the time to collision with the hand-back judged over a 2 s window
-down to 0.6 m (`handback_window_s=2 handback_range_m=0.6`; not the default, docs/supervisor.md),
-and the default with the hand-over's closing speed fitted over 2 s (`imminent_window_s=2`).
+collision at the smoothed one-step closing speed (the default to session 12:
+`imminent_window_s=0`), that with the hand-back judged over a 2 s window down to 0.6 m
+(`handback_window_s=2 handback_range_m=0.6`; never the default, docs/supervisor.md), and the
+time to collision at the closing speed fitted over 2 s (the default since session 13).
+Every rule is written as overrides of today's defaults.
 Prints a markdown table of successes, collisions and the learned policy's share of the steps;
 every cell is a row the command computed (docs/supervisor.md quotes its output).
 
@@ -28,10 +30,17 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 RULES = {
-    "distance alone (before)": ("collision_floor_m=0.8", "collision_ttc_s=0"),
-    "time to collision (the default)": (),
-    "and the hand-back over a 2 s window at 0.6 m": ("handback_window_s=2", "handback_range_m=0.6"),
-    "the default with the hand-over's closing speed over 2 s": ("imminent_window_s=2",),
+    "distance alone (before)": ("collision_floor_m=0.8", "collision_ttc_s=0", "imminent_window_s=0"),
+    "time to collision, one-step speed (before)": ("imminent_window_s=0",),
+    "and the hand-back over a 2 s window at 0.6 m": ("imminent_window_s=0", "handback_window_s=2",
+                                                      "handback_range_m=0.6"),
+    "time to collision, speed fitted over 2 s (the default)": (),
+}
+# the names session 12's rows (benchmarks/supervisor/share_*.json) carry, when the one-step speed
+# was the default and the fit an option: --print puts them in today's columns
+OLD_NAMES = {
+    "time to collision (the default)": "time to collision, one-step speed (before)",
+    "the default with the hand-over's closing speed over 2 s": "time to collision, speed fitted over 2 s (the default)",
 }
 
 
@@ -59,7 +68,8 @@ def table(rows: list[dict]) -> list[str]:
     lines = [head, "| --- " * (3 + len(RULES)) + "|"]
     by_line: dict[tuple, dict] = {}
     for r in rows:
-        by_line.setdefault((r["policy"].removeprefix("bundled:"), r["scenario"], r["task"]), {})[r["rule"]] = r
+        rule = OLD_NAMES.get(r["rule"], r["rule"])
+        by_line.setdefault((r["policy"].removeprefix("bundled:"), r["scenario"], r["task"]), {})[rule] = r
     for (name, scenario, task), cells in by_line.items():
         lines.append(f"| {name} | {scenario} | {task} | "
                      + " | ".join(cell(cells[rule]) if rule in cells else "-" for rule in RULES) + " |")

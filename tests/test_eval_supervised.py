@@ -33,14 +33,16 @@ def test_a_supervisor_that_never_fires_flies_the_policy_exactly():
 
 
 def test_default_supervisor_row_counts_the_hand_overs():
-    row, results = run_row(POLICY, "env1", "air-water", trials=2, localization="ekf", progress=False, supervisor=())
+    row, results = run_row(POLICY, "env2", "air-water", trials=2, localization="ekf", progress=False, supervisor=())
     assert row["supervisor"] == asdict(SupervisorParams())
     shares = [r.policy_steps / r.steps for r in results]
     assert row["policy_share_mean"] == pytest.approx(np.mean(shares), abs=1e-4)
     assert row["policy_share_min"] == pytest.approx(min(shares), abs=1e-4)
     # the policy flies every step of a trial without a hand-over, and only then
     assert all((r.policy_steps == r.steps) == (r.handovers == 0) for r in results)
-    # env1's air-water route passes its columns close: in 2 trials the supervisor takes over at least once
+    # the student closes on env2's walls to under the 0.6 m floor (docs/supervisor.md): in 2 trials
+    # the supervisor takes over at least once. (In env1 the default, since it fits the closing
+    # speed over 2 s, may give a trial no hand-over at all.)
     assert sum(r.handovers for r in results) >= 1
     assert row["handovers_mean"] == np.mean([r.handovers for r in results])
 

@@ -18,13 +18,13 @@ def _demo(tmp_path, policy: str, *extra: str) -> subprocess.CompletedProcess:
 def test_demo_flies_both_legs(tmp_path):
     # the machinery with the BBA (the bundled policy's own quality is the evaluation's to show),
     # and a supervisor override passed on to both legs' navigator
-    r = _demo(tmp_path, "bba", "--require-arrival", "--supervisor-param", "imminent_window_s=2")
+    r = _demo(tmp_path, "bba", "--require-arrival", "--supervisor-param", "imminent_window_s=0")
     assert r.returncode == 0, (r.stdout + r.stderr)[-3000:]  # exit 1 if a leg missed its target
     assert "2/2 legs reached the target" in r.stdout
     for leg in ("leg1_air-water", "leg2_water-air"):
         m = json.loads((tmp_path / f"{leg}.json").read_text())
         assert m["outcome"] == "arrived" and m["final_distance_autopilot_m"] < 0.6
-        assert m["supervisor"]["params"]["imminent_window_s"] == 2.0
+        assert m["supervisor"]["params"]["imminent_window_s"] == 0.0  # the default is 2 s
         assert (tmp_path / f"{leg}.tlog").stat().st_size > 10_000
     for png in ("env2_air-water.png", "env2_water-air.png"):
         assert (tmp_path / png).stat().st_size > 10_000

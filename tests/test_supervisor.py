@@ -27,6 +27,7 @@ from huauv_stack.companion.supervisor import (
 )
 
 P = SupervisorParams()
+ONE_STEP = SupervisorParams(imminent_window_s=0.0)  # collision_imminent's speed before session 13
 GOOD = np.array([0.2, -0.1, 0.3], np.float32)
 RECOVER_STEPS = round(P.recover_s / 0.2)  # 10 intervals of 0.2 s after the first clear step
 
@@ -142,7 +143,7 @@ APPROACH = (1.2, 1.1, 1.0, 0.9, 0.8, 0.7)  # 0.5 m/s towards a wall: 0.1 m per 0
 
 
 def test_closing_in_fires_on_the_time_to_collision():
-    sup = Supervisor()
+    sup = Supervisor(ONE_STEP)
     # the smoothed closing speed after k steps is 0.5 (1 - 0.5^k) m/s: 0.25, 0.375, 0.44, 0.47, 0.48
     got = modes(sup, [h(rng=r) for r in APPROACH])
     assert got == ["policy"] * 5 + ["bba"]  # at 0.8 m not yet inside the range
@@ -150,6 +151,12 @@ def test_closing_in_fires_on_the_time_to_collision():
     # (0.7 - 0.5) / 0.484 = 0.41 s < 1.5 s
     assert sup.switches[0].reasons[0] == ("collision_imminent: closest range 0.700 m closing at 0.48 m/s, "
                                           "0.4 s from 0.5 m < 1.5 s")
+    # the default fits the speed over imminent_window_s once the ranges span 1 s (5 steps):
+    # the same step, at the approach's own 0.5 m/s, (0.7 - 0.5) / 0.5 = 0.4 s
+    fitted = Supervisor()
+    assert modes(fitted, [h(rng=r) for r in APPROACH]) == got
+    assert fitted.switches[0].reasons[0] == ("collision_imminent: closest range 0.700 m closing at 0.50 m/s, "
+                                             "0.4 s from 0.5 m < 1.5 s")
     # a creep at 0.05 m/s reaches the floor first: at 0.62 m it is 2.4 s from 0.5 m
     slow = Supervisor()
     creep = [h(rng=0.79 - 0.01 * k) for k in range(25)]  # 0.79 ... 0.55 m
@@ -164,16 +171,17 @@ def test_the_hand_over_window_reads_range_noise_as_still_and_still_sees_an_appro
     speed flags steps of every run; the fit flags none after its first second. An approach at
     0.5 m/s is caught at the same step as by the one-step rule: the first inside collision_range_m."""
     fitted = SupervisorParams(imminent_window_s=2.0)
+    assert fitted == P  # the default since session 13
     for seed in range(5):
         noise = np.clip(np.random.default_rng(seed).normal(0.0, 0.02, 100), -0.055, 0.1)  # above the floor
         flagged = {}
-        for params in (P, fitted):
+        for params in (ONE_STEP, fitted):
             sup = Supervisor(params)
             faults = [sup.step(h(rng=0.66 + e)).faults for e in noise]
             flagged[params.imminent_window_s] = [k for k, f in enumerate(faults) if k >= 5 and f]
         assert len(flagged[0.0]) >= 3 and flagged[2.0] == [], (seed, flagged)
     approach = [h(rng=r) for r in (1.5, 1.4, 1.3, 1.2, 1.1, 1.0, 0.9, 0.8, 0.7)]
-    assert modes(Supervisor(fitted), approach) == modes(Supervisor(), approach) == ["policy"] * 8 + ["bba"]
+    assert modes(Supervisor(fitted), approach) == modes(Supervisor(ONE_STEP), approach) == ["policy"] * 8 + ["bba"]
 
 
 def test_a_range_jump_at_the_sensor_switch_is_not_motion():
@@ -188,7 +196,7 @@ def test_a_range_jump_at_the_sensor_switch_is_not_motion():
 
 
 def test_collision_hand_back_needs_room_for_recover_s():
-    one_step = P  # the default: the one-step closing speed, 0.8 m
+    one_step = ONE_STEP  # the one-step closing speed, 0.8 m
     # backing off to 0.9 m and staying after an approach at 0.5 m/s
     for params, wait in ((one_step, 0), (WINDOW, 4)):
         sup = Supervisor(params)

@@ -132,10 +132,11 @@ def test_policy_fails_mid_mission_the_bba_takes_over_and_arrives(goal_policy, bb
     assert raw.calls == at + 1
 
 
-@pytest.mark.parametrize("params", [P, SupervisorParams(imminent_window_s=2.0)], ids=["default", "fitted-2s"])
+@pytest.mark.parametrize("params", [SupervisorParams(imminent_window_s=0.0), P], ids=["one-step", "fitted-2s-default"])
 def test_collision_guard_takes_over_before_the_column(goal_policy, params):
-    """The default and the opt-in fitted closing speed (imminent_window_s) both take the vehicle
-    from a policy with no obstacle avoidance before it reaches env1's column."""
+    """The default (the closing speed fitted over imminent_window_s) and the one-step speed it
+    replaced both take the vehicle from a policy with no obstacle avoidance before it reaches
+    env1's column."""
     raw = mission("air-water", load_policy(goal_policy))
     assert raw["info"]["collided"] and raw["steps"] < 60  # alone, the policy flies into the column
     sp = SupervisedPolicy(load_policy(goal_policy), params)

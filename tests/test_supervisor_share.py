@@ -29,3 +29,19 @@ def test_pooled_rows_sum_counts_and_weight_the_share_by_trials():
     lines = share.table([{**p, "rule": rules[1]}, {**p, "rule": rules[3]}])
     cell = "3/4, 1, 80 % (50 %), 2"
     assert lines[-1] == f"| sac-lstm | validation | air-water | - | {cell} | - | {cell} |"
+
+
+def test_each_saved_row_flew_the_parameters_its_column_now_names():
+    """The rules are overrides of today's defaults; session 12's rows, flown when the one-step
+    speed was the default, are put in the column whose overrides give the parameters they flew."""
+    import json
+
+    from huauv_stack.companion.supervisor import SupervisorParams
+
+    for name in ("share_100.json", "share_validation_3.json"):
+        rows = json.loads((ROOT / "benchmarks" / "supervisor" / name).read_text())
+        for r in rows:
+            rule = share.OLD_NAMES.get(r["rule"], r["rule"])
+            want = SupervisorParams().with_overrides(list(share.RULES[rule]))
+            assert SupervisorParams(**r["supervisor"]) == want, (name, r["rule"])
+        assert len(share.table(rows)) == 2 + len({(r["policy"], r["scenario"], r["task"]) for r in rows})

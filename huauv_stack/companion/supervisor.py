@@ -21,8 +21,9 @@ Checks, every step with an observation (a fault switches policy -> bba at once):
                       (or the covariance is not finite);
   collision_imminent  the closest of the 20 ranges < `collision_floor_m`, or < `collision_range_m`
                       while closing in: at the closing speed (the closest range's fall per
-                      second, smoothed over steps) it reaches the task's 0.5 m collision range
-                      within `collision_ttc_s`. Passing an obstacle at 0.6-0.8 m without
+                      second, fitted over the last `imminent_window_s`; the one-step fall,
+                      smoothed, until one sensor's ranges span half of it) it reaches the
+                      task's 0.5 m collision range within `collision_ttc_s`. Passing an obstacle at 0.6-0.8 m without
                       closing in is how the BBA (and its students) fly by design
                       (`BbaParams.corridor_half_m` 0.65 m), so distance alone is no fault;
   link_stale          the telemetry the observation is built from is older than `link_stale_s`.
@@ -82,7 +83,7 @@ class SupervisorParams:
         0.0, "s", 0.0, 10.0, "> 0: the hand-back judges the closing speed over this window (least squares) "
         "and not the imminent faults; 0: the one-step speed of collision_imminent, and no imminent fault")
     imminent_window_s: float = param(
-        0.0, "s", 0.0, 10.0, "> 0: collision_imminent's closing speed is fitted over this window (least squares) "
+        2.0, "s", 0.0, 10.0, "> 0: collision_imminent's closing speed is fitted over this window (least squares) "
         "once one sensor's ranges span half of it; 0: the one-step speed, smoothed")
     link_stale_s: float = param(0.6, "s", 0.05, 10.0, "telemetry older than this: stale, the BBA flies")
     link_lost_s: float = param(1.5, "s", 0.1, 60.0, "no telemetry for this long: lost link failsafe")
