@@ -63,11 +63,13 @@ def test_every_bundled_student_was_taught_by_the_recipes_demonstrator(algo):
     assert imitation == recipe_imitation
 
 
-def test_probe_near_recipe_is_the_single_recipe_but_its_demonstrator():
+@pytest.mark.parametrize("name,teacher", [("probe_near_single.toml", "bba-glide-near"),
+                                          ("probe_wide_single.toml", "bba-glide-wide")])
+def test_a_probe_recipe_is_the_single_recipe_but_its_demonstrator(name, teacher):
     base = _read_config_file(str(RECIPES / "bundled_single.toml"))
-    probe = _read_config_file(str(RECIPES / "probe_near_single.toml"))
-    assert probe[2].pop("demonstrator") == "bba-glide-near"
+    probe = _read_config_file(str(RECIPES / name))
+    assert probe[2].pop("demonstrator") == teacher
     base[2].pop("demonstrator")
     assert probe == base
     for algo in ("td3-lstm", "sac-lstm"):
-        config_from_dict(algo_module(algo).Config, probe[0], "probe_near_single.toml")
+        config_from_dict(algo_module(algo).Config, probe[0], name)
