@@ -10,7 +10,8 @@ Prints a markdown table of successes, collisions and the learned policy's share 
 every cell is a row the command computed (docs/supervisor.md quotes its output).
 
     .venv/bin/python benchmarks/supervisor_share.py [--trials 20] [--workers 1]
-        [--policies sac-lstm,td3-lstm] [--scenarios env1,env2] [--localization ekf] [--json FILE]
+        [--policies sac-lstm,td3-lstm] [--scenarios env1,env2] [--rules 1,2,3,4] [--localization ekf]
+        [--json FILE]
     .venv/bin/python benchmarks/supervisor_share.py --suite validation [--trials 1]   # 40 scenes pooled
     .venv/bin/python benchmarks/supervisor_share.py --print FILE   # the table of a saved --json
 
@@ -42,6 +43,11 @@ OLD_NAMES = {
     "time to collision (the default)": "time to collision, one-step speed (before)",
     "the default with the hand-over's closing speed over 2 s": "time to collision, speed fitted over 2 s (the default)",
 }
+
+
+def policy_spec(name: str) -> str:
+    """A bundled name as `bundled:NAME`; a spec (a path, or with its own prefix) as it is."""
+    return name if ("/" in name or ":" in name or name.endswith(".npz")) else f"bundled:{name}"
 
 
 def cell(row: dict) -> str:
@@ -80,10 +86,13 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--trials", type=int, default=20)
     p.add_argument("--workers", type=int, default=1)
-    p.add_argument("--policies", default="sac-lstm,td3-lstm", help="bundled names")
+    p.add_argument("--policies", default="sac-lstm,td3-lstm",
+                   help="comma-separated bundled names or policy specs (a run's policies/episode_N.npz)")
     p.add_argument("--scenarios", default="env1,env2")
     p.add_argument("--suite", choices=["validation"], default=None,
                    help="instead of --scenarios: every scenario of the suite, --trials each, pooled per task")
+    p.add_argument("--rules", default="1,2,3,4",
+                   help="the columns to fly, numbered 1-4 in the order of the table (default: all)")
     p.add_argument("--localization", default="ekf", choices=["truth", "ekf"])
     p.add_argument("--json", metavar="FILE", help="write every row here")
     p.add_argument("--print", dest="print_json", metavar="FILE", help="print the table of a saved --json and stop")
@@ -94,6 +103,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"# {rows[0]['trials']} trials per cell, localization {rows[0]['localization']}, evaluation seed "
               f"{rows[0]['seed']}, commit {str(rows[0]['commit'])[:12]}")
         return 0
+    try:
+        chosen = [list(RULES)[int(k) - 1] for k in a.rules.split(",") if 1 <= int(k) <= len(RULES)]
+        assert len(chosen) == len(a.rules.split(","))
+    except (ValueError, AssertionError):
+        p.error(f"--rules {a.rules!r}: give column numbers 1-{len(RULES)}, comma-separated")
     from huauv_stack.learn.evaluation import run_row, write_suite_scenarios
 
     groups = ({a.suite: [str(f) for f in write_suite_scenarios(a.suite, ROOT / "out" / "suites" / a.suite)]}
@@ -103,8 +117,9 @@ def main(argv: list[str] | None = None) -> int:
     for name in a.policies.split(","):
         for group, scenarios in groups.items():
             for task in ("air-water", "water-air"):
-                for rule, overrides in RULES.items():
-                    cells = [run_row(f"bundled:{name}", sc, task, a.trials, 0, a.localization, a.workers,
+                for rule in chosen:
+                    overrides = RULES[rule]
+                    cells = [run_row(policy_spec(name), sc, task, a.trials, 0, a.localization, a.workers,
                                      progress=False, supervisor=overrides)[0] for sc in scenarios]
                     rows.append({**(pooled(cells, group) if a.suite else cells[0]), "rule": rule})
                 print(table(rows)[-1], flush=True)

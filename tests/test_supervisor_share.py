@@ -45,3 +45,9 @@ def test_each_saved_row_flew_the_parameters_its_column_now_names():
             want = SupervisorParams().with_overrides(list(share.RULES[rule]))
             assert SupervisorParams(**r["supervisor"]) == want, (name, r["rule"])
         assert len(share.table(rows)) == 2 + len({(r["policy"], r["scenario"], r["task"]) for r in rows})
+
+
+def test_policies_are_bundled_names_or_specs():
+    assert share.policy_spec("sac-lstm") == "bundled:sac-lstm"
+    for spec in ("bundled:td3-lstm", "runs/x/seed_2/policies/episode_00125.npz", "policy.npz"):
+        assert share.policy_spec(spec) == spec
