@@ -63,13 +63,16 @@ def test_every_bundled_student_was_taught_by_the_recipes_demonstrator(algo):
     assert imitation == recipe_imitation
 
 
-@pytest.mark.parametrize("name,teacher", [("probe_near_single.toml", "bba-glide-near"),
-                                          ("probe_wide_single.toml", "bba-glide-wide")])
-def test_a_probe_recipe_is_the_single_recipe_but_its_demonstrator(name, teacher):
-    base = _read_config_file(str(RECIPES / "bundled_single.toml"))
+@pytest.mark.parametrize("name,base_name,teacher,algos", [
+    ("probe_near_single.toml", "bundled_single.toml", "bba-glide-near", ("td3-lstm", "sac-lstm")),
+    ("probe_wide_single.toml", "bundled_single.toml", "bba-glide-wide", ("td3-lstm", "sac-lstm")),
+    ("probe_wide.toml", "bundled.toml", "bba-glide-wide", ("ddpg-mlp", "sac-mlp")),
+])
+def test_a_probe_recipe_is_its_bundled_recipe_but_its_demonstrator(name, base_name, teacher, algos):
+    base = _read_config_file(str(RECIPES / base_name))
     probe = _read_config_file(str(RECIPES / name))
     assert probe[2].pop("demonstrator") == teacher
     base[2].pop("demonstrator")
     assert probe == base
-    for algo in ("td3-lstm", "sac-lstm"):
+    for algo in algos:
         config_from_dict(algo_module(algo).Config, probe[0], name)
