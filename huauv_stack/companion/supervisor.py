@@ -23,9 +23,10 @@ Checks, every step with an observation (a fault switches policy -> bba at once):
                       while closing in: at the closing speed (the closest range's fall per
                       second, fitted over the last `imminent_window_s`; the one-step fall,
                       smoothed, until one sensor's ranges span half of it) it reaches the
-                      task's 0.5 m collision range within `collision_ttc_s`. Passing an obstacle at 0.6-0.8 m without
-                      closing in is how the BBA (and its students) fly by design
-                      (`BbaParams.corridor_half_m` 0.65 m), so distance alone is no fault;
+                      task's 0.5 m collision range within `collision_ttc_s`. Passing an
+                      obstacle at 0.6-0.8 m without closing in is how the BBA (and its
+                      students) fly by design (`BbaParams.corridor_half_m` 0.65 m), so
+                      distance alone is no fault;
   link_stale          the telemetry the observation is built from is older than `link_stale_s`.
 And `link_age_s > link_lost_s` (no telemetry at all) starts the failsafe from any mode.
 
