@@ -103,11 +103,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"# {rows[0]['trials']} trials per cell, localization {rows[0]['localization']}, evaluation seed "
               f"{rows[0]['seed']}, commit {str(rows[0]['commit'])[:12]}")
         return 0
-    try:
-        chosen = [list(RULES)[int(k) - 1] for k in a.rules.split(",") if 1 <= int(k) <= len(RULES)]
-        assert len(chosen) == len(a.rules.split(","))
-    except (ValueError, AssertionError):
+    columns = [k.strip() for k in a.rules.split(",")]
+    if not all(k.isdigit() and 1 <= int(k) <= len(RULES) for k in columns):
         p.error(f"--rules {a.rules!r}: give column numbers 1-{len(RULES)}, comma-separated")
+    chosen = [list(RULES)[int(k) - 1] for k in columns]
     from huauv_stack.learn.evaluation import run_row, write_suite_scenarios
 
     groups = ({a.suite: [str(f) for f in write_suite_scenarios(a.suite, ROOT / "out" / "suites" / a.suite)]}

@@ -51,3 +51,12 @@ def test_policies_are_bundled_names_or_specs():
     assert share.policy_spec("sac-lstm") == "bundled:sac-lstm"
     for spec in ("bundled:td3-lstm", "runs/x/seed_2/policies/episode_00125.npz", "policy.npz"):
         assert share.policy_spec(spec) == spec
+
+
+def test_a_bad_rules_column_is_refused_by_name(capsys):
+    import pytest
+
+    for bad in ("5", "0", "x", "1,,2"):
+        with pytest.raises(SystemExit) as exit_info:
+            share.main(["--rules", bad])
+        assert exit_info.value.code == 2 and f"--rules {bad!r}" in capsys.readouterr().err
