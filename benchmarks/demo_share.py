@@ -42,10 +42,14 @@ def leg_shares(demo: dict) -> list[float]:
     return [leg["steps_by_mode"].get("policy", 0) / leg["steps"] if leg["steps"] else 0.0 for leg in demo["per_leg"]]
 
 
+def both_arrived(demo: dict) -> bool:
+    legs = demo["per_leg"]
+    return len(legs) == 2 and all(leg["outcome"] == "arrived" for leg in legs)
+
+
 def meets_target(demo: dict, share: float = 0.9) -> bool:
     """Both legs arrived, the policy flying >= share of each leg's steps."""
-    legs = demo["per_leg"]
-    return len(legs) == 2 and all(leg["outcome"] == "arrived" for leg in legs) and min(leg_shares(demo)) >= share
+    return both_arrived(demo) and min(leg_shares(demo)) >= share
 
 
 def run_demo(seed: int, policy: str, speedup: str, params: list[str], out: Path) -> dict:
@@ -84,8 +88,7 @@ def main(argv: list[str] | None = None) -> int:
                         for k, v in enumerate(per_leg))
     print(f"{a.policy}, supervisor overrides {a.supervisor_param or 'none'}: median share per leg {medians}; "
           f"runs meeting the target {sum(map(meets_target, runs))}/{len(runs)}; "
-          f"both legs arrived {sum(all(leg['outcome'] == 'arrived' for leg in d['per_leg']) for d in runs)}/"
-          f"{len(runs)}; wall {time.perf_counter() - t0:.0f} s")
+          f"both legs arrived {sum(map(both_arrived, runs))}/{len(runs)}; wall {time.perf_counter() - t0:.0f} s")
     if a.json:
         a.json.write_text(json.dumps(runs, indent=1) + "\n")
     return 0
