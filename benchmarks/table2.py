@@ -4,12 +4,14 @@
 
 The LSTM agents, each trained three ways and all evaluated in env2 (EKF in the loop, 100 trials
 per row, evaluation seed 0):
-- Env1: the bundled policies (trained in env1 and procedural scenarios, never env2);
-- Both: the bundled policy's training command (rerun where its run folder is gone), trained on
+- Env1: the students of bba-glide-late that were bundled until session 14 (trained in env1 and
+  procedural scenarios, never env2), kept in benchmarks/table2/NAME-env1/ so that the table
+  compares one teacher's students (the bundled ones are now bba-glide-wide's: docs/agents.md);
+- Both: that Env1 policy's training command (rerun where its run folder is gone), trained on
   in env2 (`huauv train --init`), as in the paper
   ("500 more episodes in the second environment");
 - Env2: trained in env2 only, from scratch.
-The Both and Env2 policies live in benchmarks/table2/NAME/, each with its COMMAND, train.toml,
+The Env1, Both and Env2 policies live in benchmarks/table2/NAME/, each with its COMMAND, train.toml,
 run_config.json, progress.csv and SELECTION.md (how its snapshot was chosen).
 """
 
@@ -43,7 +45,7 @@ PAPER = {
     ("water-air", "td3-lstm", "Env2"): ("-", "-", 0),
     ("water-air", "sac-lstm", "Env2"): ("3.73 +- 2.97", "30.47 +- 9.47", 1),
 }
-TRAINED = {"Env1": "bundled:{algo}", "Both": "benchmarks/table2/{algo}-both/policy.npz",
+TRAINED = {"Env1": "benchmarks/table2/{algo}-env1/policy.npz", "Both": "benchmarks/table2/{algo}-both/policy.npz",
            "Env2": "benchmarks/table2/{algo}-env2/policy.npz"}
 
 
@@ -135,11 +137,15 @@ def main() -> int:
         "evaluation seed 0; a cached row is rerun when its key (commit, policy sha256, trials, ...) differs"
         f"{' in anything but the commit' if args.any_commit else ''}. Rows ran at commit "
         f"{', '.join(sorted({str(r.get('commit'))[:12] for r in rows}))} (each row's JSON has its commit).",
-        "Env1: the bundled policies, which never saw env2. Both: the bundled policy's training",
-        "command run again (same recipe and seed; the shipped run folder was not kept, and a rerun",
+        "Env1: the students of `bba-glide-late` that were bundled until session 14, which never saw",
+        "env2 (benchmarks/table2/NAME-env1/; the bundled policies are now the students of",
+        "`bba-glide-wide`, docs/agents.md, and their env2 rows are in [results.md](results.md)).",
+        "The whole table is one teacher's: Both and Env2 were taught by `bba-glide-late` too.",
+        "Both: the Env1 policy's training command run again (same recipe and seed; the shipped run",
+        "folder was not kept, and a rerun",
         "on another CPU is not bit-identical: docs/agents.md), then continued in env2 (`huauv train",
         "--init`, from the run's end). Env2: trained in env2 only. The recipes (the same imitation",
-        "recipe as the bundled policies, docs/agents.md) are in each policy's train.toml.",
+        "recipe, with bba-glide-late, docs/agents.md) are in each policy's train.toml.",
         "Both and Env2 have, by construction, seen env2 in training: they measure",
         "how much training in the test scenario adds, not generalization.",
         "",

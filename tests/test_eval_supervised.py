@@ -8,6 +8,7 @@ import json
 import subprocess
 import sys
 from dataclasses import asdict
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,6 +17,9 @@ from huauv_stack.companion.supervisor import SupervisorParams
 from huauv_stack.learn.evaluation import key_mismatch, row_key, run_row
 
 POLICY = "bundled:sac-lstm"
+# a student of bba-glide-late (bundled until session 14, kept for Table II): it closes on env2's
+# walls to under the supervisor's 0.6 m floor, where the bundled student of bba-glide-wide rarely does
+CLOSES_ON_WALLS = str(Path(__file__).resolve().parents[1] / "benchmarks" / "table2" / "sac-lstm-env1" / "policy.npz")
 # every check out of reach: collision only at the task's own 0.5 m, the loosest deadline
 SILENT = ("collision_floor_m=0.5", "collision_range_m=0.5", "collision_ttc_s=0", "policy_deadline_s=0.2",
           "max_position_sigma_m=10")
@@ -33,14 +37,15 @@ def test_a_supervisor_that_never_fires_flies_the_policy_exactly():
 
 
 def test_default_supervisor_row_counts_the_hand_overs():
-    row, results = run_row(POLICY, "env2", "air-water", trials=2, localization="ekf", progress=False, supervisor=())
+    row, results = run_row(CLOSES_ON_WALLS, "env2", "air-water", trials=2, localization="ekf", progress=False,
+                           supervisor=())
     assert row["supervisor"] == asdict(SupervisorParams())
     shares = [r.policy_steps / r.steps for r in results]
     assert row["policy_share_mean"] == pytest.approx(np.mean(shares), abs=1e-4)
     assert row["policy_share_min"] == pytest.approx(min(shares), abs=1e-4)
     # the policy flies every step of a trial without a hand-over, and only then
     assert all((r.policy_steps == r.steps) == (r.handovers == 0) for r in results)
-    # the student closes on env2's walls to under the 0.6 m floor (docs/supervisor.md): in 2 trials
+    # this student closes on env2's walls to under the 0.6 m floor (docs/supervisor.md): in 2 trials
     # the supervisor takes over at least once. (In env1 the default, since it fits the closing
     # speed over 2 s, may give a trial no hand-over at all.)
     assert sum(r.handovers for r in results) >= 1

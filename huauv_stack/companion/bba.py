@@ -208,11 +208,12 @@ BBA_VARIANTS: dict[str, BbaParams] = {
 # so that the probe's command runs again; not Table I rows. bba-glide-near follows contours
 # 0.8 m off instead of 1 m: 217/240 on the validation suite (three trials per scenario) against
 # bba-glide-late's 211/240, but its students scored lower (docs/agents.md, "A nearer teacher").
-# bba-glide-wide sweeps a corridor 0.75 m wide on each side instead of 0.65 m: 210/240 on
-# validation (205 under its demonstrations' noise, against 207), and flown in the policy's place
-# in env2 under the supervisor it keeps 100 % of the steps where bba-glide-late keeps 83-90 %
+# bba-glide-wide, probed the same way, was adopted as the bundled recipe's demonstrator in
+# session 14: it sweeps a corridor 0.75 m wide on each side instead of 0.65 m, is level with
+# bba-glide-late on validation (210/240 against 211), and flown in the policy's place in env2
+# under the supervisor it keeps 100 % of the steps where bba-glide-late keeps 83-90 %
 # (benchmarks/teacher_share.py; docs/agents.md, "A wider teacher")
-PROBE_VARIANTS = ("bba-glide-near", "bba-glide-wide")
+PROBE_VARIANTS = ("bba-glide-near",)
 
 
 VARIANT_SPEC = "a BBA_VARIANTS name or BASE@FIELD=VALUE[;FIELD=VALUE]"  # what variant_params reads

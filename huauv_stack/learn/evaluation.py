@@ -381,7 +381,8 @@ PAPER_TABLE_I = {
     ("env2", "water-air", "ddpg-mlp"): ("-", "-", 0),
     ("env2", "water-air", "bba"): ("34.3 +- 22.93", "6.13 +- 17.22", 8),
 }
-TABLE_POLICIES = ("td3-lstm", "sac-lstm", "ddpg-mlp", "sac-mlp", "bba", "bba-glide", "bba-glide-late")
+TABLE_POLICIES = ("td3-lstm", "sac-lstm", "ddpg-mlp", "sac-mlp", "bba", "bba-glide", "bba-glide-late",
+                  "bba-glide-wide")
 
 
 def paper_row(scenario: str, task: str, policy: str):
