@@ -153,6 +153,44 @@ def test_glide_near_is_glide_late_following_contours_nearer_and_flies_env2(task)
     assert r.success, r.end
 
 
+def _closest_range_m(name: str, scenario: str, task: str, seed: int) -> tuple[bool, float]:
+    """One wind trial of a BBA variant: arrived, and the closest of the live sensor's 20 ranges."""
+    from huauv_stack.companion import observation as ob
+    from huauv_stack.companion.bba import make_bba
+
+    env = NavEnv(scenario=scenario, task=task, wind=True)
+    bba = make_bba(name)
+    obs, info = env.reset(seed=seed)
+    closest = float(obs[: ob.N_RANGES].min())
+    for _ in range(500):
+        ctx = NavContext(info["range_sensor"], float(info["position_m"][2]))
+        obs, _, term, trunc, info = env.step(bba.act(obs, ctx))
+        closest = min(closest, float(obs[: ob.N_RANGES].min()))
+        if term or trunc:
+            break
+    return bool(info["arrived"]), closest
+
+
+def test_glide_wide_is_glide_late_with_a_wider_corridor_and_passes_env2_above_the_supervisor_floor():
+    """bba-glide-wide, the bundled recipe's demonstrator since session 14, differs from
+    bba-glide-late in corridor_half_m alone (0.75 m against 0.65 m). In env2's water-air task
+    bba-glide-late passes the walls at 0.60-0.61 m, at the supervisor's collision floor (0.6 m),
+    so its students, a few cm closer, are handed over; bba-glide-wide keeps more than 5 cm more."""
+    from dataclasses import replace
+
+    from huauv_stack.companion.bba import BBA_VARIANTS
+    from huauv_stack.companion.supervisor import SupervisorParams
+
+    assert BBA_VARIANTS["bba-glide-wide"] == replace(BBA_VARIANTS["bba-glide-late"], corridor_half_m=0.75)
+    floor_m = SupervisorParams().collision_floor_m
+    for seed in range(3):
+        late_arrived, late_m = _closest_range_m("bba-glide-late", "env2", "water-air", seed)
+        wide_arrived, wide_m = _closest_range_m("bba-glide-wide", "env2", "water-air", seed)
+        assert late_arrived and wide_arrived
+        assert late_m < floor_m + 0.02, (seed, late_m)  # at the floor
+        assert wide_m > floor_m + 0.05, (seed, wide_m)  # clear of it
+
+
 def test_variant_specs_are_registry_names_or_field_changes():
     from dataclasses import replace
 

@@ -19,7 +19,7 @@ def test_recipe_loads_for_its_algorithms(recipe, algo):
     agent, env, imitation = _read_config_file(str(RECIPES / recipe))
     cfg = config_from_dict(algo_module(algo).Config, agent, recipe)
     _check_env_kwargs(env, recipe)
-    assert _imitation(imitation, recipe)["demonstrator"] == "bba-glide-late"
+    assert _imitation(imitation, recipe)["demonstrator"] == "bba-glide-wide"
     assert cfg.train_every == 4
     if recipe == "bundled_single.toml":
         assert cfg.mode == "single"

@@ -39,13 +39,14 @@ import numpy as np
 from huauv_stack.companion.bba import BBA, BBA_VARIANTS, make_bba
 from huauv_stack.learn.agents.common import require_at_least
 
-DEMONSTRATORS = tuple(BBA_VARIANTS)  # companion/bba.py: bba, bba-glide, bba-glide-late
+DEMONSTRATORS = tuple(BBA_VARIANTS)  # companion/bba.py: bba, bba-glide, bba-glide-late, bba-glide-wide, ...
 
 
 @dataclass(frozen=True)
 class ImitationConfig:
     demonstrator: str = "bba"  # "bba" (the paper's baseline), "bba-glide" (descends on the way) or
-    # "bba-glide-late" (flies level until within 2 m of a target far below)
+    # "bba-glide-late" (flies level until within 2 m of a target far below) or "bba-glide-wide"
+    # (bba-glide-late looking for a free way 0.75 m to each side, not 0.65 m: the bundled recipe's)
     action_noise: float = 0.0  # std of the Gaussian noise on the demonstrator's executed action (policy units)
     bc_steps: int = 0  # actor-only behaviour-cloning gradient steps before the RL phase
     bc_steps_per_episode: int = 0  # actor-only BC steps after every RL-phase episode (DAgger rounds)
