@@ -7,16 +7,28 @@ from huauv_stack.companion.bba import BBA, NavContext
 from huauv_stack.learn.env import NavEnv
 
 
-@pytest.mark.parametrize("task", ["air-water", "water-air"])
-def test_bba_reaches_target_in_env1(task):
-    env = NavEnv(scenario="env1", task=task, wind=True)
-    bba = BBA()
-    obs, info = env.reset(seed=0)
+def _fly(name: str, scenario: str, task: str, seed: int) -> tuple[NavEnv, dict, float]:
+    """One wind trial of a BBA variant: the env, the last info, and the closest of the live
+    sensor's 20 ranges over the trial."""
+    from huauv_stack.companion import observation as ob
+    from huauv_stack.companion.bba import make_bba
+
+    env = NavEnv(scenario=scenario, task=task, wind=True)
+    bba = make_bba(name)
+    obs, info = env.reset(seed=seed)
+    closest = float(obs[: ob.N_RANGES].min())
     for _ in range(500):
         ctx = NavContext(info["range_sensor"], float(info["position_m"][2]))
-        obs, r, term, trunc, info = env.step(bba.act(obs, ctx))
+        obs, _, term, trunc, info = env.step(bba.act(obs, ctx))
+        closest = min(closest, float(obs[: ob.N_RANGES].min()))
         if term or trunc:
             break
+    return env, info, closest
+
+
+@pytest.mark.parametrize("task", ["air-water", "water-air"])
+def test_bba_reaches_target_in_env1(task):
+    env, info, _ = _fly("bba", "env1", task, 0)
     assert info["arrived"], info
     assert info["t_air_s"] > 0 and info["t_water_s"] > 0  # it crossed the surface
     assert np.linalg.norm(info["position_m"] - env.scenario.task(task).target) < 0.5
@@ -153,24 +165,6 @@ def test_glide_near_is_glide_late_following_contours_nearer_and_flies_env2(task)
     assert r.success, r.end
 
 
-def _closest_range_m(name: str, scenario: str, task: str, seed: int) -> tuple[bool, float]:
-    """One wind trial of a BBA variant: arrived, and the closest of the live sensor's 20 ranges."""
-    from huauv_stack.companion import observation as ob
-    from huauv_stack.companion.bba import make_bba
-
-    env = NavEnv(scenario=scenario, task=task, wind=True)
-    bba = make_bba(name)
-    obs, info = env.reset(seed=seed)
-    closest = float(obs[: ob.N_RANGES].min())
-    for _ in range(500):
-        ctx = NavContext(info["range_sensor"], float(info["position_m"][2]))
-        obs, _, term, trunc, info = env.step(bba.act(obs, ctx))
-        closest = min(closest, float(obs[: ob.N_RANGES].min()))
-        if term or trunc:
-            break
-    return bool(info["arrived"]), closest
-
-
 def test_glide_wide_is_glide_late_with_a_wider_corridor_and_passes_env2_above_the_supervisor_floor():
     """bba-glide-wide, the bundled recipe's demonstrator since session 14, differs from
     bba-glide-late in corridor_half_m alone (0.75 m against 0.65 m). In env2's water-air task
@@ -184,9 +178,9 @@ def test_glide_wide_is_glide_late_with_a_wider_corridor_and_passes_env2_above_th
     assert BBA_VARIANTS["bba-glide-wide"] == replace(BBA_VARIANTS["bba-glide-late"], corridor_half_m=0.75)
     floor_m = SupervisorParams().collision_floor_m
     for seed in range(3):
-        late_arrived, late_m = _closest_range_m("bba-glide-late", "env2", "water-air", seed)
-        wide_arrived, wide_m = _closest_range_m("bba-glide-wide", "env2", "water-air", seed)
-        assert late_arrived and wide_arrived
+        _, late, late_m = _fly("bba-glide-late", "env2", "water-air", seed)
+        _, wide, wide_m = _fly("bba-glide-wide", "env2", "water-air", seed)
+        assert late["arrived"] and wide["arrived"]
         assert late_m < floor_m + 0.02, (seed, late_m)  # at the floor
         assert wide_m > floor_m + 0.05, (seed, wide_m)  # clear of it
 
