@@ -45,7 +45,7 @@ def start_reading(scenario: str, task: str) -> tuple[float, float]:
     env = NavEnv(scenario=scenario, task=task, wind=False)
     obs, _ = env.reset(seed=0)
     start = np.asarray(env.scenario.task(task).start, float)
-    nearest = min((ob_.signed_distance(start) for ob_ in env.scenario.obstacles), default=float("inf"))
+    nearest = min((o.signed_distance(start) for o in env.scenario.obstacles), default=float("inf"))
     return float(nearest), float(obs[: ob.N_RANGES].min())
 
 
