@@ -6,8 +6,8 @@ which is under water 0.67 m from the surface of env2's underwater pipe (0.5 m be
 wider teacher"). Training episodes start at a scenario's task start (jittered a little,
 huauv_stack/learn/env.py), so whether the recipe ever showed a student such a start is a
 property of the scenarios. This prints, per task and scenario set, how many starts lie within
-each threshold of an obstacle's surface (Scenario.clearance without the tank's walls, floor and
-top), and the closest of the live sensor's 20 ranges at reset (eval mode: the exact start, no
+each threshold of an obstacle's surface (Scenario.obstacle_clearance: the tank's walls, floor and
+top left out), and the closest of the live sensor's 20 ranges at reset (eval mode: the exact start, no
 wind; one reading of the range noise, seed 0): a start can be near a structure the ring does
 not see.
 
@@ -44,9 +44,8 @@ def start_reading(scenario: str, task: str) -> tuple[float, float]:
     the live sensor's 20 ranges (both m)."""
     env = NavEnv(scenario=scenario, task=task, wind=False)
     obs, _ = env.reset(seed=0)
-    start = np.asarray(env.scenario.task(task).start, float)
-    nearest = min((o.signed_distance(start) for o in env.scenario.obstacles), default=float("inf"))
-    return float(nearest), float(obs[: ob.N_RANGES].min())
+    nearest = env.scenario.obstacle_clearance(np.asarray(env.scenario.task(task).start, float))
+    return nearest, float(obs[: ob.N_RANGES].min())
 
 
 def main() -> int:

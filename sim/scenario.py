@@ -117,14 +117,17 @@ class Scenario:
             )
         return self.tasks[name]
 
+    def obstacle_clearance(self, p: np.ndarray) -> float:
+        """Distance from p to the nearest obstacle's surface (negative inside; inf with none)."""
+        p = np.asarray(p, dtype=float)
+        return float(min((ob.signed_distance(p) for ob in self.obstacles), default=np.inf))
+
     def clearance(self, p: np.ndarray) -> float:
         """Distance from p to the nearest obstacle or tank boundary (negative inside)."""
         p = np.asarray(p, dtype=float)
         hx, hy = self.tank.half_xy
         d = min(hx - abs(p[0]), hy - abs(p[1]), p[2] - self.tank.floor_z, self.tank.top_z - p[2])
-        for ob in self.obstacles:
-            d = min(d, ob.signed_distance(p))
-        return float(d)
+        return float(min(d, self.obstacle_clearance(p)))
 
     def is_free(self, p: np.ndarray, margin_m: float = VEHICLE_CLEARANCE_M) -> bool:
         return self.clearance(p) >= margin_m

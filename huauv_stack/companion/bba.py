@@ -202,17 +202,15 @@ BBA_VARIANTS: dict[str, BbaParams] = {
     "bba-glide": BbaParams(glide=True),
     "bba-glide-late": BbaParams(glide=True, descend_within_m=2.0),
     "bba-glide-near": BbaParams(glide=True, descend_within_m=2.0, follow_m=0.8),
+    # the bundled recipe's demonstrator since session 14: bba-glide-late sweeping a corridor
+    # 0.75 m wide on each side, not 0.65 m, so that its students pass obstacles above the
+    # supervisor's 0.6 m floor (docs/navigation.md, docs/agents.md "A wider teacher")
     "bba-glide-wide": BbaParams(glide=True, descend_within_m=2.0, corridor_half_m=0.75),
 }
 # Teachers measured by a probe recipe (benchmarks/recipes/probe_*.toml) and not adopted, kept
 # so that the probe's command runs again; not Table I rows. bba-glide-near follows contours
 # 0.8 m off instead of 1 m: 217/240 on the validation suite (three trials per scenario) against
 # bba-glide-late's 211/240, but its students scored lower (docs/agents.md, "A nearer teacher").
-# bba-glide-wide, probed the same way, was adopted as the bundled recipe's demonstrator in
-# session 14: it sweeps a corridor 0.75 m wide on each side instead of 0.65 m, is level with
-# bba-glide-late on validation (210/240 against 211), and flown in the policy's place in env2
-# under the supervisor it keeps 100 % of the steps where bba-glide-late keeps 83-90 %
-# (benchmarks/teacher_share.py; docs/agents.md, "A wider teacher")
 PROBE_VARIANTS = ("bba-glide-near",)
 
 

@@ -39,7 +39,7 @@ import numpy as np
 from huauv_stack.companion.bba import BBA, BBA_VARIANTS, make_bba
 from huauv_stack.learn.agents.common import require_at_least
 
-DEMONSTRATORS = tuple(BBA_VARIANTS)  # companion/bba.py: bba, bba-glide, bba-glide-late, bba-glide-wide, ...
+DEMONSTRATORS = tuple(BBA_VARIANTS)  # every variant name in companion/bba.py
 
 
 @dataclass(frozen=True)
