@@ -4,13 +4,14 @@ distance alone (0.8 m in, 1.1 m clear: `collision_floor_m=0.8 collision_ttc_s=0`
 collision at the smoothed one-step closing speed (the default to session 12:
 `imminent_window_s=0`), that with the hand-back judged over a 2 s window down to 0.6 m
 (`handback_window_s=2 handback_range_m=0.6`; never the default, docs/supervisor.md), and the
-time to collision at the closing speed fitted over 2 s (the default since session 13).
-Every rule is written as overrides of today's defaults.
+time to collision at the closing speed fitted over 2 s (the default since session 13); and, on
+top of that, the progress check (`progress_window_s` 10 or 20 s: columns 5 and 6, flown only when
+--rules names them). Every rule is written as overrides of today's defaults.
 Prints a markdown table of successes, collisions and the learned policy's share of the steps;
 every cell is a row the command computed (docs/supervisor.md quotes its output).
 
     .venv/bin/python benchmarks/supervisor_share.py [--trials 20] [--workers 1]
-        [--policies sac-lstm,td3-lstm] [--scenarios env1,env2] [--rules 1,2,3,4] [--localization ekf]
+        [--policies sac-lstm,td3-lstm] [--scenarios env1,env2] [--rules 1,2,3,4] [--rules 4,5,6] [--localization ekf]
         [--json FILE]
     .venv/bin/python benchmarks/supervisor_share.py --suite validation [--trials 1]   # 40 scenes pooled
     .venv/bin/python benchmarks/supervisor_share.py --print FILE   # the table of a saved --json
@@ -36,6 +37,9 @@ RULES = {
     "and the hand-back over a 2 s window at 0.6 m": ("imminent_window_s=0", "handback_window_s=2",
                                                       "handback_range_m=0.6"),
     "time to collision, speed fitted over 2 s (the default)": (),
+    # the progress check (docs/supervisor.md, "Progress"), on top of the default collision rule
+    "and no progress for 10 s hands over": ("progress_window_s=10",),
+    "and no progress for 20 s hands over": ("progress_window_s=20",),
 }
 # the names session 12's rows (benchmarks/supervisor/share_*.json) carry, when the one-step speed
 # was the default and the fit an option: --print puts them in today's columns
@@ -92,7 +96,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--suite", choices=["validation"], default=None,
                    help="instead of --scenarios: every scenario of the suite, --trials each, pooled per task")
     p.add_argument("--rules", default="1,2,3,4",
-                   help="the columns to fly, numbered 1-4 in the order of the table (default: all)")
+                   help=f"the columns to fly, numbered 1-{len(RULES)} in the order of the table "
+                        "(default 1,2,3,4: the collision rules)")
     p.add_argument("--localization", default="ekf", choices=["truth", "ekf"])
     p.add_argument("--json", metavar="FILE", help="write every row here")
     p.add_argument("--print", dest="print_json", metavar="FILE", help="print the table of a saved --json and stop")

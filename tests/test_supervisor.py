@@ -306,6 +306,54 @@ def test_policy_latched_off_after_max_faults():
     assert "latched off after 3 faults" in sup.notes[0] and sup.summary()["policy_latched"] is True
 
 
+STALL = SupervisorParams(progress_window_s=10.0)
+
+
+def test_no_progress_hands_over_after_the_window_and_back_once_the_target_comes_nearer():
+    sup = Supervisor(STALL)
+    at = [dataclasses.replace(h(), target_m=4.0 - 0.01 * k) for k in range(30)]  # 0.3 m nearer: a record
+    still = [dataclasses.replace(h(), target_m=3.71)] * 60  # 12 s: hovering 0.29 m nearer than the start
+    got = modes(sup, at + still)
+    record_s = 25 * 0.2  # step 25 (3.75 m) is the first 0.25 m nearer than 4.0 m
+    first_bba = next(k for k, m in enumerate(got) if m == "bba")
+    assert got[:first_bba] == ["policy"] * first_bba and set(got[first_bba:]) == {"bba"}
+    assert first_bba * 0.2 == pytest.approx(record_s + STALL.progress_window_s + 0.2)  # the first step past 10 s
+    assert sup.switches[0].reasons[0] == ("no_progress: target 3.71 m away, not 0.25 m nearer than 3.75 m "
+                                          "for 10.2 s > 10 s")
+    assert sup.policy_faults == 1 and sup.nearest_target_m == pytest.approx(3.75)
+    # the BBA brings the target 0.25 m nearer: the fault clears, and recover_s later the policy flies
+    closer = [dataclasses.replace(h(), target_m=3.71 - 0.05 * (k + 1)) for k in range(5 + RECOVER_STEPS)]
+    back = modes(sup, closer)
+    assert back[:4] == ["bba"] * 4  # 3.66 .. 3.51 m: not yet 0.25 m nearer than 3.75 m
+    assert back[4 : 4 + RECOVER_STEPS] == ["bba"] * RECOVER_STEPS and back[-1] == "policy"
+
+
+def test_no_progress_is_off_by_default_and_a_lost_link_stops_its_clock():
+    hover = [dataclasses.replace(h(), target_m=3.0)] * 500  # the demo's time-out: a whole mission on the spot
+    assert set(modes(Supervisor(), hover)) == {"policy"}
+    sup = Supervisor(STALL)
+    modes(sup, hover[:40])  # 7.8 s without progress
+    for k in range(40):  # 8 s of silence: holding, and surfacing, are not a stall
+        sup.step(Health(0.2, link_age_s=1.6 + 0.2 * k, altitude_m=-1.0, policy_asked=False))
+    got = modes(sup, hover[:60])  # the link is back: the BBA, then the policy, which still hovers
+    # 15.8 s without progress in all, but the clock ran only from the link's return: 10 s later
+    # (the first step past it, step 50) the BBA takes over
+    assert got[:RECOVER_STEPS] == ["bba"] * RECOVER_STEPS
+    assert got[RECOVER_STEPS:50] == ["policy"] * (50 - RECOVER_STEPS) and set(got[50:]) == {"bba"}
+    assert sup.switches[-1].reasons[0].startswith("no_progress") and sup.switches[-1].step == 40 + 50
+
+
+def test_a_policy_that_stalls_max_policy_faults_times_is_latched_off():
+    sup = Supervisor(STALL)
+    d = 5.0
+    for k in range(P.max_policy_faults):
+        modes(sup, [dataclasses.replace(h(), target_m=d)] * 52)  # > 10 s still: handed over
+        assert sup.mode == Mode.BBA and sup.policy_faults == k + 1
+        d -= 0.3
+        modes(sup, [dataclasses.replace(h(), target_m=d)] * (RECOVER_STEPS + 1))  # the BBA makes headway
+    assert sup.latched and sup.mode == Mode.BBA and "latched off after 3 faults" in sup.notes[0]
+
+
 def test_without_a_policy_the_bba_flies_and_the_failsafe_still_applies():
     sup = Supervisor(have_policy=False)
     assert set(modes(sup, [h(action=None)] * 30)) == {"bba"} and not sup.switches
@@ -330,13 +378,14 @@ _health = st.builds(
     link_age_s=st.sampled_from([0.0, 0.0, 0.0, 0.3, 0.8, 2.0, 5.0]),
     altitude_m=st.sampled_from([-1.0, -0.2, 0.3, 2.0, math.nan]),
     policy_asked=st.booleans(),
+    target_m=st.sampled_from([math.nan, 0.8, 2.0, 2.0, 2.0, 5.0]),
 )
 
 
 @settings(max_examples=300, deadline=None)
-@given(st.lists(_health, min_size=1, max_size=120))
-def test_invariants_on_random_sequences(seq):
-    sup = Supervisor()
+@given(st.lists(_health, min_size=1, max_size=120), st.sampled_from([P, SupervisorParams(progress_window_s=2.0)]))
+def test_invariants_on_random_sequences(seq, params):
+    sup = Supervisor(params)
     ds = []
     for x in seq:
         d = sup.step(x)

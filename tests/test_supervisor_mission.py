@@ -219,3 +219,39 @@ def test_window_hand_back_beside_the_column_is_why_it_is_not_the_default(goal_po
     last = [x for x in s if x.to_mode == "bba"][-1]
     assert last.reasons[0].startswith("collision_imminent") and last.step > backs[0].step
     assert r["steps"] - last.step <= 5  # the contact comes within a second of the last hand-over
+
+
+class StallsAfter:
+    """The go-to-goal policy until act number `at`, then hovering on the spot (forward 0, no
+    climb, no turn) for the rest of the mission: the demo's time-out, a policy that stops short."""
+
+    def __init__(self, inner, at: int):
+        self.inner, self.at, self.calls = inner, at, 0
+
+    def reset(self) -> None:
+        self.calls = 0
+        self.inner.reset()
+
+    def act(self, obs):
+        self.calls += 1
+        a = self.inner.act(obs)
+        return a if self.calls <= self.at else ob.unscale_command(ob.VelocityCommand(0.0, 0.0, 0.0))
+
+
+def test_a_policy_that_stops_short_times_out_alone_and_the_progress_check_hands_it_to_the_bba(goal_policy):
+    """env1 water-air from 1 m depth; the policy stops climbing and hovers from step 10 on."""
+    at = 10
+    alone = mission("water-air", SupervisedPolicy(StallsAfter(load_policy(goal_policy), at)))
+    assert alone["steps"] == ob.MAX_STEPS and not alone["info"]["arrived"]  # no other check fires
+    assert set(alone["modes"]) == {"policy"}
+    params = SupervisorParams(progress_window_s=10.0)
+    sp = SupervisedPolicy(StallsAfter(load_policy(goal_policy), at), params)
+    r = mission("water-air", sp)
+    s = sp.switches
+    print(f"\nstops short: alone {alone['steps']} steps, at {alone['dist'][-1]:.2f} m; with the progress check "
+          f"{'arrived' if r['info']['arrived'] else 'FAILED'} in {r['t_s']:.1f} s; switches {[str(x) for x in s]}")
+    assert s[0].to_mode == "bba" and s[0].reasons[0].startswith("no_progress")
+    # the window after the policy stopped, and after the vehicle coasted (under 3 s: measured 1.8 s)
+    window = round(params.progress_window_s / ob.STEP_S)
+    assert at + window < s[0].step <= at + window + 15
+    assert r["info"]["arrived"] and not r["info"]["collided"]

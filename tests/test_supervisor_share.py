@@ -28,7 +28,7 @@ def test_pooled_rows_sum_counts_and_weight_the_share_by_trials():
     rules = list(share.RULES)
     lines = share.table([{**p, "rule": rules[1]}, {**p, "rule": rules[3]}])
     cell = "3/4, 1, 80 % (50 %), 2"
-    assert lines[-1] == f"| sac-lstm | validation | air-water | - | {cell} | - | {cell} |"
+    assert lines[-1] == f"| sac-lstm | validation | air-water | - | {cell} | - | {cell} | - | - |"
 
 
 def test_each_saved_row_flew_the_parameters_its_column_now_names():
@@ -56,7 +56,7 @@ def test_policies_are_bundled_names_or_specs():
 def test_a_bad_rules_column_is_refused_by_name(capsys):
     import pytest
 
-    for bad in ("5", "0", "x", "1,,2"):
+    for bad in ("7", "0", "x", "1,,2"):
         with pytest.raises(SystemExit) as exit_info:
             share.main(["--rules", bad])
         assert exit_info.value.code == 2 and f"--rules {bad!r}" in capsys.readouterr().err

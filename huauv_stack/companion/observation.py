@@ -41,6 +41,14 @@ def target_values(position_m, yaw_rad: float, target_m) -> np.ndarray:
     )
 
 
+TARGET_DISTANCE_INDEX = N_RANGES + ACT_DIM  # where the 3-D distance to the target sits
+
+
+def target_distance_m(obs) -> float:
+    """The observation's 3-D distance to the target (m)."""
+    return float(np.asarray(obs)[TARGET_DISTANCE_INDEX])
+
+
 def build_observation(ranges_m: np.ndarray, prev_action: np.ndarray, target_vals: np.ndarray) -> np.ndarray:
     obs = np.concatenate([np.clip(ranges_m, 0.0, RANGE_MAX_M), prev_action, target_vals]).astype(np.float32)
     return np.clip(obs, OBS_LOW, OBS_HIGH)

@@ -27,7 +27,15 @@ Checks, every step with an observation (a fault switches policy -> bba at once):
                       obstacle at 0.6-0.8 m without closing in is how the BBA (and its
                       students) fly by design (`BbaParams.corridor_half_m` 0.65 m), so
                       distance alone is no fault;
-  link_stale          the telemetry the observation is built from is older than `link_stale_s`.
+  link_stale          the telemetry the observation is built from is older than `link_stale_s`;
+  no_progress         with `progress_window_s` > 0: the target (the observation's 3-D distance)
+                      has come no nearer than its nearest so far less `progress_min_m` for
+                      `progress_window_s`. A policy that hovers or circles under water flies out
+                      the mission's 500 steps without any other check firing (the demo's time-out,
+                      docs/supervisor.md "Progress"); the BBA takes it from there. The record is
+                      kept whoever flies, so the policy gets the vehicle back only once the BBA
+                      has brought the target nearer; a lost link stops its clock. Each hand-over
+                      for it counts as a policy fault episode towards `max_policy_faults`.
 And `link_age_s > link_lost_s` (no telemetry at all) starts the failsafe from any mode.
 
 Hysteresis: back from bba to policy only when every check has been clear for `recover_s`, where
@@ -38,9 +46,9 @@ clear is stricter than "no fault" on the estimate: the position sigma below
 the one-step speed reads 2 cm of range noise as 0.1 m/s) and every range of the window must be
 above `handback_range_m`: more of the flight to the policy, but a policy handed the vehicle at
 0.6 m beside an obstacle can steer into it faster than the floor can take it back
-(docs/supervisor.md). A policy that faults (invalid or late) in `max_policy_faults` separate
-episodes is latched off for the rest of the mission. When the link comes back after a failsafe,
-the BBA flies first (and the policy after `recover_s` clear).
+(docs/supervisor.md). A policy that faults (invalid, late, or handed over for no_progress) in
+`max_policy_faults` separate episodes is latched off for the rest of the mission. When the link
+comes back after a failsafe, the BBA flies first (and the policy after `recover_s` clear).
 
 Every switch is recorded (`Supervisor.switches`: step, time, from, to, reasons). `step` is the
 navigation step (a tick with an observation; a failsafe tick counts as the step it waits for),
@@ -94,6 +102,10 @@ class SupervisorParams:
         0.5, "m", 0.0, 3.0, "surface until this height above the water (dead-reckoned), then hold")
     recover_s: float = param(2.0, "s", 0.0, 60.0, "every check clear this long before the policy flies again")
     max_policy_faults: int = param(3, "count", 1, 1000, "policy fault episodes after which it stays off")
+    progress_window_s: float = param(
+        0.0, "s", 0.0, 100.0, "> 0: the target must come progress_min_m nearer than its nearest so far within "
+        "this long, else no_progress (the BBA flies); 0: no progress check")
+    progress_min_m: float = param(0.25, "m", 0.01, 5.0, "what counts as progress toward the target")
 
     def __post_init__(self) -> None:
         validate(self)
@@ -146,6 +158,7 @@ class Health:
     altitude_m: float = math.nan  # estimated height above the water surface (m; negative: depth)
     policy_asked: bool = True  # False: no new observation this step (the policy was not run)
     range_sensor: str = ""  # the sensor the ranges come from ("lidar" in air, "sonar" underwater)
+    target_m: float = math.nan  # 3-D distance to the target (m), as the observation has it
 
 
 @dataclass(frozen=True)
@@ -242,6 +255,8 @@ class Supervisor:
         self._last_sensor = ""
         self.closing_mps = 0.0  # the closest range's smoothed fall per second (> 0: closing in)
         self._recent: list[tuple[float, float]] = []  # (t_s, closest range) over the last handback_window_s, one sensor
+        self.nearest_target_m = math.inf  # the target's nearest distance so far, in progress_min_m steps
+        self._nearer_at_s = 0.0  # when it last came progress_min_m nearer (the progress clock)
 
     # -- transitions -----------------------------------------------------------------------
     def _switch(self, to: Mode, reasons) -> None:
@@ -288,6 +303,7 @@ class Supervisor:
             self._switch(Mode.SURFACE, (f"link still lost after holding {p.lost_hold_s:g} s",
                                         f"surfacing from {self._alt_est:.2f} m at {p.surface_climb_mps:g} m/s"))
         self._clear_since = None
+        self._nearer_at_s = self.t_s  # no progress is asked of a vehicle holding for its link
         action = surface_action(p.surface_climb_mps) if self.mode == Mode.SURFACE else HOLD_ACTION
         self.commanded(action)
         return Decision(self.mode, action.copy(), (reason,))
@@ -324,6 +340,11 @@ class Supervisor:
             faults.append(collision)
         if h.link_age_s > p.link_stale_s:
             faults.append(f"link_stale: telemetry {h.link_age_s:.2f} s old > {p.link_stale_s:g} s")
+        stalled = self._no_progress(h)
+        if stalled:
+            faults.append(stalled)
+            if self.mode == Mode.POLICY:
+                self.policy_faults += 1  # a stall is a policy fault episode: the latch counts it
 
         if self.mode in (Mode.HOLD, Mode.SURFACE):
             self._switch(Mode.BBA, (f"link restored after {self.t_s - self._lost_at:.1f} s",))
@@ -418,6 +439,17 @@ class Supervisor:
                     f"{ttc:.1f} s from {ob.COLLISION_RANGE_M:g} m < {p.collision_ttc_s:g} s")
         return None
 
+    def _no_progress(self, h: Health) -> str | None:
+        p = self.p
+        r = float(h.target_m)
+        if h.policy_asked and math.isfinite(r) and r <= self.nearest_target_m - p.progress_min_m:  # inf at first
+            self.nearest_target_m, self._nearer_at_s = r, self.t_s
+        stalled_s = self.t_s - self._nearer_at_s
+        if p.progress_window_s > 0.0 and stalled_s > p.progress_window_s + 1e-9:
+            return (f"no_progress: target {r:.2f} m away, not {p.progress_min_m:g} m nearer than "
+                    f"{self.nearest_target_m:.2f} m for {stalled_s:.1f} s > {p.progress_window_s:g} s")
+        return None
+
     def summary(self) -> dict:
         return {
             "enabled": True,
@@ -484,8 +516,10 @@ class SupervisedPolicy:
             except Exception as err:  # a policy that raises is a policy fault, not a crash
                 error = f"{type(err).__name__}: {err}"
             latency = self.clock() - t0
-        h = Health(dt_s, action, error, latency, position_cov, float(np.min(np.asarray(obs)[: ob.N_RANGES])),
-                   float(link_age_s), float(context.altitude_m), range_sensor=context.range_sensor)
+        x = np.asarray(obs)
+        h = Health(dt_s, action, error, latency, position_cov, float(np.min(x[: ob.N_RANGES])),
+                   float(link_age_s), float(context.altitude_m), range_sensor=context.range_sensor,
+                   target_m=ob.target_distance_m(x))
         d = self.sup.step(h)
         self._log_new()
         a = self._bba(obs, context) if d.mode == Mode.BBA else d.action
