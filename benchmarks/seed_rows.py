@@ -6,6 +6,9 @@
     # 2. evaluate every seed's best snapshot and the BBAs, print the table (and write the page):
     .venv/bin/python benchmarks/seed_rows.py out/select/*.json [--trials 30] [--doc docs/results_seeds.md]
 
+A selection file names its policy by the algorithm of its runs (their config.json), else by its
+stem.
+
 For every run (seed) in a selection file, the snapshot that scored best in the selection (the
 validation suite, plus env1 with --with-scenario; successes, then mean mission time) flies env1
 and env2, both tasks, --trials trials each, and the whole `test` suite, both tasks, one trial per
@@ -73,6 +76,17 @@ def evaluate(policy: str, trials: int, test_files: list[Path], workers: int, cac
     return out
 
 
+def selection_name(path: Path, selection: dict) -> str:
+    """The policy a selection file is about: the algorithm its runs' config.json names (all
+    alike), else the file's stem (a run folder that is gone leaves only the name)."""
+    algos = set()
+    for r in selection["results"]:
+        config = Path(r["run"]) if Path(r["run"]).is_absolute() else ROOT / r["run"]
+        config = config / "config.json"
+        algos.add(json.loads(config.read_text()).get("algo") if config.is_file() else None)
+    return algos.pop() if len(algos) == 1 and None not in algos else path.stem
+
+
 def fmt(v) -> str:
     return "-" if v is None else (f"{v:.1f}" if isinstance(v, float) else str(v))
 
@@ -120,7 +134,14 @@ def main() -> int:
     cache = json.loads(args.cache.read_text()) if args.cache and args.cache.exists() else ({} if args.cache else None)
     test_files = write_suite_scenarios("test", Path(tempfile.mkdtemp(prefix="huauv-seeds-")),
                                        args.test_scenarios)
-    fresh = {p.stem for p in args.selections}
+    selections = {}
+    for path in args.selections:
+        sel = json.loads(path.read_text())
+        name = selection_name(path, sel)
+        if name in selections:
+            ap.error(f"{path}: a second selection of {name} (first: {selections[name][0]})")
+        selections[name] = (path, sel)
+    fresh = set(selections)
     kept = kept_rows(args.keep_from, fresh) if args.keep_from else {}
     if kept and not same_settings(args.keep_from.read_text(), args.trials, len(test_files)):
         ap.error(f"--keep-from {args.keep_from}: its rows were made with other --trials or another test slice")
@@ -131,15 +152,12 @@ def main() -> int:
         r = evaluate(name, args.trials, test_files, args.workers, cache, args.cache)
         lines.append(f"| {name} | - | - | " + " | ".join(fmt(r[c]) for c in COLS) + " |")
         print(lines[-1], flush=True)
-    order = list(dict.fromkeys([*kept, *(p.stem for p in args.selections)]))
-    by_stem = {p.stem: p for p in args.selections}
-    for stem in order:
-        if stem in kept:
-            lines += kept[stem]
-            print("\n".join(kept[stem]), flush=True)
+    for name in dict.fromkeys([*kept, *selections]):
+        if name in kept:
+            lines += kept[name]
+            print("\n".join(kept[name]), flush=True)
             continue
-        sel_path = by_stem[stem]
-        sel = json.loads(sel_path.read_text())
+        sel = selections[name][1]
         chosen = sel["chosen"]["policy"]
         per = []
         for run, b in sorted(best_per_run(sel).items()):
@@ -147,10 +165,10 @@ def main() -> int:
                          args.trials, test_files, args.workers, cache, args.cache)
             per.append(r)
             mark = " (shipped)" if b["policy"] == chosen else ""
-            lines.append(f"| {sel_path.stem} | {Path(run).name}{mark} | {Path(b['policy']).stem} | "
+            lines.append(f"| {name} | {Path(run).name}{mark} | {Path(b['policy']).stem} | "
                          + " | ".join(fmt(r[c]) for c in COLS) + " |")
             print(lines[-1], flush=True)
-        lines.append(f"| **{sel_path.stem}, mean +- sd over {len(per)} seeds** | | | "
+        lines.append(f"| **{name}, mean +- sd over {len(per)} seeds** | | | "
                      + " | ".join(spread([r[c] for r in per]) for c in COLS) + " |")
         print(lines[-1], flush=True)
     wall = time.perf_counter() - t0

@@ -47,3 +47,15 @@ def test_the_settings_check_reads_the_page_as_the_command_writes_it():
     assert seed_rows.same_settings(PAGE.replace("test suite's", "`test` suite's"), 30, 60)
     assert not seed_rows.same_settings(PAGE, 100, 60)
     assert not seed_rows.same_settings(PAGE, 30, 10)
+
+
+def test_a_selection_is_named_by_its_runs_algorithm_else_by_its_file():
+    """The committed selection files are named selection_ALGO.json; the page names the policy
+    by the algorithm in its runs' config.json, and by the file's stem where the runs are gone."""
+    import json
+
+    path = ROOT / "benchmarks" / "wide_teacher_probe" / "selection_sac-lstm.json"
+    sel = json.loads(path.read_text())
+    assert seed_rows.selection_name(path, sel) == "sac-lstm"
+    gone = {"results": [{**r, "run": "/nonexistent/run/seed_0"} for r in sel["results"]]}
+    assert seed_rows.selection_name(path, gone) == "selection_sac-lstm"
