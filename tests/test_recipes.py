@@ -76,3 +76,18 @@ def test_a_probe_recipe_is_its_bundled_recipe_but_its_demonstrator(name, base_na
     assert probe == base
     for algo in algos:
         config_from_dict(algo_module(algo).Config, probe[0], name)
+
+
+SELECTION = "--suite validation --trials-per-scenario 3 --with-scenario env1 --trials 10 --seed 1 --last 1"
+
+
+@pytest.mark.parametrize("algo", ALL)
+def test_every_bundled_student_was_chosen_the_same_way_over_three_seeds(algo):
+    """One selection for all four (docs/decisions.md, "checkpoint choice"): each bundled
+    student's SELECTION.md holds the command that chose it, over at least three seeds' runs."""
+    import re
+
+    text = (RECIPES.parents[1] / "huauv_stack" / "bundled" / algo / "SELECTION.md").read_text()
+    command = text.split("```sh\n", 1)[1].split("\n```", 1)[0]
+    assert SELECTION in command and command.endswith(f"--install {algo}")
+    assert len(set(re.findall(r"/seed_(\d+) ", command))) >= 3
