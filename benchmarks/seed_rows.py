@@ -81,8 +81,7 @@ def selection_name(path: Path, selection: dict) -> str:
     alike), else the file's stem (a run folder that is gone leaves only the name)."""
     algos = set()
     for r in selection["results"]:
-        config = Path(r["run"]) if Path(r["run"]).is_absolute() else ROOT / r["run"]
-        config = config / "config.json"
+        config = ROOT / r["run"] / "config.json"  # an absolute run path stands as it is
         algos.add(json.loads(config.read_text()).get("algo") if config.is_file() else None)
     return algos.pop() if len(algos) == 1 and None not in algos else path.stem
 
