@@ -18,7 +18,9 @@ Tanks and basins from 6 to 20 m a side, 1.2 to 3 m of water, 3 to 5 m of air (a 
 seeds keep the paper's 10 x 10 m tank); starts and targets anywhere in the tank (sometimes the
 paper's), 2 to 13 m apart horizontally, so a mission takes up to most of the 500 steps.
 
-Every endpoint keeps ENDPOINT_CLEARANCE_M from every obstacle; separate features stand at least
+Every endpoint keeps ENDPOINT_CLEARANCE_M from every obstacle, except for the structures that
+`generate(seed, beside_fraction)` stands beside an endpoint (a training option, docs/scenarios.md
+"Structures beside an endpoint"; the suites are made without them); separate features stand at least
 STRUCTURE_GAP_M (1.4 m) apart (no walls crossing into traps); and every feature is kept only if
 both tasks stay reachable in principle: on a voxel grid (VOXEL_M) the free voxels (clearance to
 obstacles and tank >= PASSAGE_CLEARANCE_M, more than the 0.5 m collision range) must connect
@@ -35,6 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
+from sim.model import sensor_sites_body_m
 from sim.scenario import (
     TASKS,
     Box,
@@ -61,6 +64,16 @@ FEATURES = ("wall", "half_wall", "underwater_wall", "narrow_gap", "pile_field", 
 WALL_FEATURES = ("wall", "half_wall", "underwater_wall", "narrow_gap")  # the wall faces
 
 ENDPOINT_CLEARANCE_M = 0.8  # every obstacle this far from every start and target
+# generate(seed, beside_fraction > 0) only: a structure whose surface is this far from an endpoint
+# (env2's water-air start is 0.67 m from its underwater pipe; the supervisor's floor is 0.6 m)
+BESIDE_CLEARANCE_M = (0.6, 0.8)
+# and at least this far from other structures: twice the 0.5 m collision range, less than
+# STRUCTURE_GAP_M, since an endpoint often has a feature 0.8-1.5 m away (reachability still holds)
+BESIDE_GAP_M = 1.0
+# and no sensor closer to it than this at any yaw, so that no start reads a collision (a range
+# under 0.5 m) at reset: the sonar sits 0.245 m ahead of the centre (sim/model.py)
+BESIDE_SENSOR_M = 0.55
+BESIDE_STREAM = 1  # generate's second RNG stream, default_rng((seed, BESIDE_STREAM))
 PASSAGE_CLEARANCE_M = 0.7  # a free voxel: this far from obstacles and tank (collision range 0.5 m)
 VOXEL_M = 0.25
 TANK_SIDE_M = (6.0, 20.0)
@@ -465,18 +478,74 @@ def _pick(rng: np.random.Generator, weights: dict[str, float]) -> str:
     return names[int(rng.choice(len(names), p=w / w.sum()))]
 
 
-def _valid_primitive(ob: Obstacle, tank: Tank, endpoints: list[np.ndarray]) -> bool:
+def _valid_primitive(ob: Obstacle, tank: Tank, endpoints: list[np.ndarray],
+                     clearance_m: float = ENDPOINT_CLEARANCE_M) -> bool:
     if isinstance(ob, Pipe) and np.allclose(ob.start, ob.end):
         return False
     if isinstance(ob, Box) and min(ob.size) <= 0:
         return False
     if not _inside_tank(ob, tank):
         return False
-    return all(ob.signed_distance(q) >= ENDPOINT_CLEARANCE_M for q in endpoints)
+    return all(ob.signed_distance(q) >= clearance_m for q in endpoints)
 
 
-def generate(seed: int) -> Generated:
-    """A random scenario and the features placed in it; the same seed gives the same scenario."""
+def _beside(rng: np.random.Generator, tank: Tank, p: np.ndarray) -> tuple[str, list[Obstacle]]:
+    """One structure whose nearest surface is BESIDE_CLEARANCE_M from endpoint p, in p's medium:
+    under water a pipe (beside, above or below p), a riser or an underwater wall; in air a riser,
+    a pipe or a wall. (kind, primitives)."""
+    fl, top, wz = tank.floor_z, tank.top_z, tank.water_z
+    d = _u(rng, *BESIDE_CLEARANCE_M)
+    bearing = _u(rng, -math.pi, math.pi)
+    n_h = np.array([math.cos(bearing), math.sin(bearing)])  # from p toward the structure
+    under = p[2] < wz
+    kind = _pick(rng, {"pipe": 0.6, "riser": 0.2, "wall": 0.2} if under else {"riser": 0.35, "pipe": 0.4, "wall": 0.25})
+    if kind == "riser":
+        r = _u(rng, 0.15, 0.5)
+        c = p[:2] + (d + r) * n_h
+        return "riser", [Cylinder(center=(float(c[0]), float(c[1])), radius=r, z=(fl, top))]
+    if kind == "wall":
+        thick, length = _u(rng, 0.15, 0.35), _u(rng, 1.5, 5.0)
+        c = p[:2] + (d + thick / 2) * n_h
+        z1 = min(top, wz + _u(rng, 0.2, 0.6)) if under else top  # a quay wall under water
+        wall = Box(center=(float(c[0]), float(c[1]), (fl + z1) / 2), size=(length, thick, z1 - fl),
+                   yaw_deg=round((math.degrees(bearing) + 90.0) % 360.0, 3))
+        return ("underwater_wall" if under else "wall"), [_fit(wall, tank)]
+    # a pipe whose axis passes p at d + r, the offset anywhere from straight below to straight
+    # above it, across the pipe's run
+    r = _u(rng, 0.08, 0.3)
+    lo, hi = ((fl + r, wz - r) if under else (wz + r, top - r))  # the axis stays in p's medium
+    dz_lo, dz_hi = max(lo - p[2], -(d + r)), min(hi - p[2], d + r)
+    if dz_lo >= dz_hi:
+        return "pipe_water" if under else "pipe_air", []
+    dz = _u(rng, dz_lo, dz_hi)
+    axis = p + np.array([*(math.sqrt((d + r) ** 2 - dz ** 2) * n_h), dz])
+    run = np.array([-n_h[1], n_h[0]]) * _u(rng, 1.0, 4.0)  # half its length
+    a, b = _clip_segment(axis[:2] - run, axis[:2] + run, tank)
+    z = float(axis[2])
+    return ("pipe_water" if under else "pipe_air"), [
+        Pipe(start=(float(a[0]), float(a[1]), z), end=(float(b[0]), float(b[1]), z), radius=r)]
+
+
+def _sensors_clear(ob: Obstacle, p: np.ndarray, tank: Tank) -> bool:
+    """Whether the range sensor of p's medium (the sonar under water, the LIDAR in air) keeps
+    BESIDE_SENSOR_M from `ob` at 16 yaws about endpoint p."""
+    site = sensor_sites_body_m()["sonar" if p[2] < tank.water_z else "lidar"]
+    for yaw in np.linspace(0.0, 2 * math.pi, 16, endpoint=False):
+        c, s = math.cos(yaw), math.sin(yaw)
+        q = p + np.array([c * site[0] - s * site[1], s * site[0] + c * site[1], site[2]])
+        if ob.signed_distance(q) < BESIDE_SENSOR_M:
+            return False
+    return True
+
+
+def generate(seed: int, beside_fraction: float = 0.0) -> Generated:
+    """A random scenario and the features placed in it; the same seed gives the same scenario.
+
+    beside_fraction > 0 (training only): after the features, each distinct start or target gets,
+    with this probability, a structure BESIDE_CLEARANCE_M from it (role "beside"), drawn from a
+    second RNG stream so that every other obstacle is the one of `generate(seed)`."""
+    if not 0.0 <= beside_fraction <= 1.0:
+        raise ValueError(f"beside_fraction must be in [0, 1], got {beside_fraction}")
     rng = np.random.default_rng(seed)
     tank = _draw_tank(rng)
     tasks = _draw_tasks(rng, tank)
@@ -490,8 +559,11 @@ def generate(seed: int) -> Generated:
         ok = [o for o in prims if _valid_primitive(o, tank, endpoints)]
         if not ok or (not keep_partial and len(ok) < len(prims)) or (kind == "pile_field" and len(ok) < 3):
             return False
+        return add(kind, role, ok)
+
+    def add(kind: str, role: str, ok: list[Obstacle], gap_m: float = STRUCTURE_GAP_M) -> bool:
         # separate structures do not touch or cross: a gap between two is one a vehicle passes
-        if obstacles and np.any(space.occupied(ok, STRUCTURE_GAP_M) & space.occupied(obstacles, VOXEL_M / 2)):
+        if obstacles and np.any(space.occupied(ok, gap_m) & space.occupied(obstacles, VOXEL_M / 2)):
             return False
         if not space.connected(space.with_obstacles(obstacles + ok), tasks):
             return False
@@ -532,6 +604,22 @@ def generate(seed: int) -> Generated:
         p = np.array([_u(rng, -hx + 0.5, hx - 0.5), _u(rng, -hy + 0.5, hy - 0.5), 0.0])
         placed += place(kind, "clutter", p, _u(rng, -math.pi, math.pi), False, kind == "pile_field")
 
+    if beside_fraction > 0.0:
+        brng = np.random.default_rng((seed, BESIDE_STREAM))
+        distinct = list({tuple(q): q for q in endpoints}.values())
+        for q in distinct:
+            if brng.random() >= beside_fraction:
+                continue
+            for _try in range(20):
+                kind, prims = _beside(brng, tank, q)
+                near = min((o.signed_distance(q) for o in prims), default=math.inf)
+                if (prims and near < ENDPOINT_CLEARANCE_M
+                        and all(_valid_primitive(o, tank, distinct, BESIDE_CLEARANCE_M[0])
+                                and all(_sensors_clear(o, e, tank) for e in distinct) for o in prims)
+                        and add(kind, "beside", prims, BESIDE_GAP_M)):
+                    break
+
+    tag = f" beside={beside_fraction:g}" if beside_fraction > 0.0 else ""
     scen = Scenario(
         name=f"proc{seed}",
         tank=tank,
@@ -539,16 +627,16 @@ def generate(seed: int) -> Generated:
         tasks=tasks,
         goal_min=(-hx + 1.0, -hy + 1.0, tank.floor_z + 0.4),
         goal_max=(hx - 1.0, hy - 1.0, tank.top_z - 1.0),
-        source=f"<generated seed={seed}>",
+        source=f"<generated seed={seed}{tag}>",
     )
     # Through the file validator, so generated and hand-written scenarios obey one schema.
     parsed = parse_scenario(tomllib.loads(scenario_to_toml(scen)), source=scen.source)
     return Generated(scenario=parsed, features=tuple(features), seed=seed)
 
 
-def generate_scenario(seed: int) -> Scenario:
-    """A random scenario; the same seed gives the same scenario."""
-    return generate(seed).scenario
+def generate_scenario(seed: int, beside_fraction: float = 0.0) -> Scenario:
+    """A random scenario; the same seed (and beside_fraction) gives the same scenario."""
+    return generate(seed, beside_fraction).scenario
 
 
 def reachable(scn: Scenario) -> bool:

@@ -33,9 +33,17 @@ def _v(xs) -> str:
     return " ".join(_f(float(x)) for x in xs)
 
 
+def sensor_sites_body_m(p: VehicleParams = DEFAULT_VEHICLE) -> dict[str, tuple[float, float, float]]:
+    """Where the range sensors sit in the body frame (x forward, z up), m: the LIDAR on top at
+    the centre, the sonar at the hull's front and bottom (its readings start there)."""
+    hx, _hy, hz = (s / 2 for s in p.hull_size_m)
+    return {"lidar": (0.0, 0.0, hz + 0.03), "sonar": (hx + 0.01, 0.0, -hz + 0.01)}
+
+
 def vehicle_body_xml(p: VehicleParams, pos=(0.0, 0.0, 1.0)) -> str:
     """The vehicle body: hull collision box, named rotor, IMU, LIDAR and sonar sites."""
     hx, hy, hz = (s / 2 for s in p.hull_size_m)
+    mounts = sensor_sites_body_m(p)
     sites = []
     for i, (x, y, z) in enumerate(p.rotor_positions_m()):
         sites.append(
@@ -50,8 +58,8 @@ def vehicle_body_xml(p: VehicleParams, pos=(0.0, 0.0, 1.0)) -> str:
             f'      <geom name="hull" type="box" size="{_v((hx, hy, hz))}" group="0" mass="0" '
             'rgba="0.95 0.75 0.1 0.9" contype="1" conaffinity="2" condim="3"/>',
             '      <site name="imu" pos="0 0 0" size="0.01"/>',
-            f'      <site name="lidar" pos="0 0 {_f(hz + 0.03)}" size="0.015"/>',
-            f'      <site name="sonar" pos="{_f(hx + 0.01)} 0 {_f(-hz + 0.01)}" size="0.015"/>',
+            f'      <site name="lidar" pos="{_v(mounts["lidar"])}" size="0.015"/>',
+            f'      <site name="sonar" pos="{_v(mounts["sonar"])}" size="0.015"/>',
             f'      <site name="cob" pos="0 0 {_f(p.cob_height_m)}" size="0.01"/>',
             *sites,
             "    </body>",

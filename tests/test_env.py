@@ -177,3 +177,18 @@ def test_task_goal_fraction_gives_the_task_targets():
     assert seen == targets
     with pytest.raises(ValueError, match="task_goal_fraction"):
         NavEnv(task_goal_fraction=1.5)
+
+
+def test_beside_fraction_puts_structures_beside_the_training_scenarios_endpoints():
+    plain = NavEnv(scenario="env1", mode="train", randomize_scenarios=6, max_steps=5)
+    beside = NavEnv(scenario="env1", mode="train", randomize_scenarios=6, beside_fraction=1.0, max_steps=5)
+    added = 0
+    for a, b in zip(plain._scenarios, beside._scenarios, strict=True):
+        assert b.obstacles[:len(a.obstacles)] == a.obstacles
+        added += len(b.obstacles) - len(a.obstacles)
+        ends = [np.asarray(p) for t in b.tasks.values() for p in (t.start, t.target)]
+        for ob in b.obstacles[len(a.obstacles):]:
+            assert 0.6 - 1e-6 <= min(ob.signed_distance(q) for q in ends) < 0.8
+    assert added > 0
+    with pytest.raises(ValueError, match="beside_fraction"):
+        NavEnv(beside_fraction=-0.1)

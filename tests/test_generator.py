@@ -11,6 +11,7 @@ import pytest
 
 from huauv_stack.companion.observation import COLLISION_RANGE_M
 from sim.generator import (
+    BESIDE_CLEARANCE_M,
     ENDPOINT_CLEARANCE_M,
     FEATURES,
     PAPER_TANK,
@@ -161,3 +162,47 @@ def test_reachability_sees_a_wall_that_closes_the_tank():
     gap = Scenario("gap", tank, (Box((0.0, -0.85, 1.5), (0.3, 8.3, 6.0)),), tasks)  # 1.7 m free at y = 5
     narrow = Scenario("narrow", tank, (Box((0.0, -0.5, 1.5), (0.3, 9.0, 6.0)),), tasks)  # 1.0 m: too narrow
     assert not reachable(closed) and reachable(gap) and not reachable(narrow)
+
+
+# --- structures beside an endpoint (a training option; docs/scenarios.md) --------------------
+
+
+@pytest.fixture(scope="module")
+def beside():
+    """(plain, with beside structures) of the first 30 train seeds, every endpoint offered one."""
+    return [(generate(s), generate(s, beside_fraction=1.0)) for s in SUITES["train"].seeds[:30]]
+
+
+def test_beside_structures_keep_every_other_obstacle_and_stand_0_6_to_0_8_m_from_an_endpoint(beside):
+    assert scenario_to_toml(generate(1000, 0.0).scenario) == scenario_to_toml(generate(1000).scenario)
+    placed = 0
+    for plain, g in beside:
+        s, n0 = g.scenario, len(plain.scenario.obstacles)
+        assert s.obstacles[:n0] == plain.scenario.obstacles, s.name  # the suite's scenario, plus
+        assert g.features[:len(plain.features)] == plain.features
+        extra = g.features[len(plain.features):]
+        assert all(f.role == "beside" for f in extra)
+        placed += len(extra)
+        assert s.name == plain.scenario.name and "beside=1" in s.source
+        endpoints = [np.asarray(p) for t in s.tasks.values() for p in (t.start, t.target)]
+        for ob in s.obstacles[n0:]:
+            near = min(ob.signed_distance(q) for q in endpoints)
+            assert BESIDE_CLEARANCE_M[0] - 1e-6 <= near < ENDPOINT_CLEARANCE_M, (s.name, ob, near)
+        assert reachable(s), s.name
+        sim = Simulator(s, SimConfig(nav_sensors=False))
+        for t in s.tasks.values():
+            sim.reset(t.start)
+            ranges, _kind = sim.obs_ranges()
+            assert float(ranges.min()) > COLLISION_RANGE_M, (s.name, t.start)
+    # measured: 81 structures over these 30 seeds; most endpoints have a feature near enough that
+    # nothing fits (BESIDE_GAP_M), so far from every endpoint gets one
+    assert placed >= 40
+
+
+def test_beside_fraction_draws_from_its_own_stream_and_is_checked():
+    kinds = {f.kind for s in SUITES["train"].seeds[:60] for f in generate(s, 1.0).features if f.role == "beside"}
+    assert {"riser", "pipe_water", "pipe_air"} <= kinds, kinds  # under water and in air
+    some = [generate(s, 0.3) for s in SUITES["train"].seeds[:30]]
+    assert 0 < sum(any(f.role == "beside" for f in g.features) for g in some) < 30
+    with pytest.raises(ValueError, match="beside_fraction"):
+        generate(1000, 1.5)

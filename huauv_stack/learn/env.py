@@ -48,6 +48,9 @@ class NavConfig:
     noise: str = "tank"  # noise profile of the nav sensors
     extra_scenarios: tuple[str, ...] = ()  # more scenarios (names or paths) to train in besides `scenario`
     randomize_scenarios: int = 0  # >0: train over this many procedural scenarios too (never env2)
+    # of those, the chance that each start or target gets a structure 0.6-0.8 m beside it
+    # (sim/generator.py generate(seed, beside_fraction); docs/scenarios.md)
+    beside_fraction: float = 0.0
     goal_max_distance_m: float = 0.0  # >0: training goals within this distance (curricula, tiny tasks)
     task_goal_fraction: float = 0.0  # training: chance that an episode's first goal is its task's target
     max_steps: int = ob.MAX_STEPS
@@ -62,6 +65,8 @@ class NavEnv(gym.Env):
         c = self.cfg
         if not 0.0 <= c.task_goal_fraction <= 1.0:
             raise ValueError(f"task_goal_fraction must be in [0, 1], got {c.task_goal_fraction}")
+        if not 0.0 <= c.beside_fraction <= 1.0:
+            raise ValueError(f"beside_fraction must be in [0, 1], got {c.beside_fraction}")
         if c.mode not in ("eval", "train"):
             raise ValueError(f"mode must be 'eval' or 'train', got {c.mode!r}")
         if c.reward not in REWARDS:
@@ -74,7 +79,7 @@ class NavEnv(gym.Env):
             raise ValueError(f"extra_scenarios must be a list of scenario names, got {c.extra_scenarios!r}")
         extra = [load_scenario(name) for name in c.extra_scenarios]
         self._scenarios: list[Scenario] = [base, *extra] + [
-            generate_scenario(1000 + i) for i in range(c.randomize_scenarios)
+            generate_scenario(1000 + i, c.beside_fraction) for i in range(c.randomize_scenarios)
         ]
         self._sims: dict[int, Simulator] = {}
         self._localizer = make_localizer(c.localization, noise=c.noise)
