@@ -72,6 +72,11 @@ class BbaParams:
     # short of a deep target and flies the rest under water, where the sonar sees 90 deg
     # against the LIDAR's 270 (docs/navigation.md, "bba-glide-late"); inf: glide from the start
     descend_within_m: float = math.inf
+    # glide only: the cost of a free direction to the left (positive angle) over one to the
+    # right, in rad of deviation. At 0, two free directions of equal cost on either side give the
+    # student both labels for nearly the same observation; it learns their mean, no turn at all,
+    # and hovers (docs/agents.md, "Why td3-lstm hovers in front of env2's half wall")
+    turn_bias_rad: float = 0.0
 
 
 class BBA:
@@ -165,7 +170,7 @@ class BBA:
             if p.glide:  # memoryless: the free direction that costs least to reach and deviates least
                 if not free.any():
                     return 0.0, ob.MAX_YAW_STEP_RAD * (1.0 if heading_err >= 0.0 else -1.0)
-                cost = np.abs(dev) + p.turn_cost * np.abs(cands)
+                cost = np.abs(dev) + p.turn_cost * np.abs(cands) + p.turn_bias_rad * (cands > 0.0)
                 direction = float(cands[free][np.argmin(cost[free])])
                 return self._speed_and_yaw(r, ang, direction)
             if self.following == 0 and free.any():
@@ -206,12 +211,18 @@ BBA_VARIANTS: dict[str, BbaParams] = {
     # 0.75 m wide on each side, not 0.65 m, so that its students pass obstacles above the
     # supervisor's 0.6 m floor (docs/navigation.md, docs/agents.md "A wider teacher")
     "bba-glide-wide": BbaParams(glide=True, descend_within_m=2.0, corridor_half_m=0.75),
+    # a probe (session 16): bba-glide-wide preferring the right of two free directions of about
+    # equal cost, so that its students learn one side: the largest of the biases swept that kept
+    # it level on validation and within 0.3 s in env1 (210/240 and 29.06 s at 0, 210 and 29.34 at
+    # 0.15, 209 and 31.34 at 0.3, 208 and 40.14 at 0.6; benchmarks/bba_descent_sweep.py --base
+    # bba-glide-wide --param turn_bias_rad --trials-per-scenario 3)
+    "bba-glide-right": BbaParams(glide=True, descend_within_m=2.0, corridor_half_m=0.75, turn_bias_rad=0.15),
 }
 # Teachers measured by a probe recipe (benchmarks/recipes/probe_*.toml) and not adopted, kept
 # so that the probe's command runs again; not Table I rows. bba-glide-near follows contours
 # 0.8 m off instead of 1 m: 217/240 on the validation suite (three trials per scenario) against
 # bba-glide-late's 211/240, but its students scored lower (docs/agents.md, "A nearer teacher").
-PROBE_VARIANTS = ("bba-glide-near",)
+PROBE_VARIANTS = ("bba-glide-near", "bba-glide-right")
 
 
 VARIANT_SPEC = "a BBA_VARIANTS name or BASE@FIELD=VALUE[;FIELD=VALUE]"  # what variant_params reads

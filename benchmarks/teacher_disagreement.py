@@ -1,0 +1,103 @@
+"""What the teacher would have done where its student stalls (issue 16).
+
+A student flies its trials as `huauv eval` flies them (eval mode, wind, EKF, trial i seeded
+reset(seed = seed * 100003 + i)); at every step the teacher, a memoryless observation-only BBA, is
+asked for its action on the student's own observation. A step is a *stall* when the student
+commands less than 0.02 m/s forward, 0.05 m/s vertical and 0.05 rad of yaw. For each missed trial
+it prints how the trial ended, its stalled steps, and what the teacher commands there: a turn in
+place at the full 0.25 rad, to which side, and how often the side changes from step to step.
+
+    .venv/bin/python benchmarks/teacher_disagreement.py --policy bundled:td3-lstm --scenario env2
+        --task water-air [--teacher bba-glide-wide] [--trials 10] [--json FILE]
+
+Reported only, on any scenario (env2 included): it explains a miss and chooses nothing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import numpy as np  # noqa: E402
+
+from huauv_stack.companion import observation as ob  # noqa: E402
+from huauv_stack.companion.bba import make_bba  # noqa: E402
+from huauv_stack.learn.env import nav_context  # noqa: E402
+from huauv_stack.learn.evaluation import TRIAL_SEED_STRIDE, end_reason, load_nav_policy, trial_env  # noqa: E402
+
+STALL_FORWARD_MPS, STALL_VERTICAL_MPS, STALL_YAW_RAD = 0.02, 0.05, 0.05
+
+
+def fly(policy, teacher, env, trial_seed: int) -> dict:
+    """One trial of the student with the teacher's action beside each of its steps."""
+    policy.reset()
+    teacher.reset()
+    obs, info = env.reset(seed=trial_seed)
+    student, labels = [], []
+    while True:
+        ctx = nav_context(env, info)
+        action = policy.act(obs, ctx)
+        student.append(ob.scale_action(action))
+        labels.append(ob.scale_action(teacher.act(obs, ctx)))
+        last_obs = obs
+        obs, _r, term, trunc, info = env.step(action)
+        if term or trunc:
+            break
+    stalled = [i for i, c in enumerate(student) if abs(c.forward_mps) < STALL_FORWARD_MPS
+               and abs(c.vertical_mps) < STALL_VERTICAL_MPS and abs(c.yaw_change_rad) < STALL_YAW_RAD]
+    turns = np.array([np.sign(labels[i].yaw_change_rad) for i in stalled
+                      if abs(labels[i].yaw_change_rad) >= ob.MAX_YAW_STEP_RAD - 1e-6])
+    return {
+        "arrived": bool(info["arrived"]),
+        "end": end_reason(info, bool(trunc), student[-1], float(np.min(last_obs[: ob.N_RANGES]))),
+        "steps": len(student),
+        "stalled_steps": len(stalled),
+        "teacher_full_turn_steps": int(len(turns)),  # of the stalled steps
+        "teacher_turn_left_share": float(np.mean(turns > 0)) if len(turns) else None,
+        "teacher_side_changes": int(np.sum(turns[1:] != turns[:-1])) if len(turns) > 1 else 0,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--policy", required=True)
+    ap.add_argument("--teacher", default="bba-glide-wide")
+    ap.add_argument("--scenario", default="env2")
+    ap.add_argument("--task", default="water-air")
+    ap.add_argument("--trials", type=int, default=10)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--json", type=Path)
+    args = ap.parse_args(argv)
+    if args.trials < 1:
+        ap.error(f"--trials must be >= 1, got {args.trials}")
+    t0 = time.time()
+    policy, teacher = load_nav_policy(args.policy), make_bba(args.teacher)
+    env = trial_env(args.scenario, args.task, "ekf")
+    trials = [fly(policy, teacher, env, args.seed * TRIAL_SEED_STRIDE + i) for i in range(args.trials)]
+    print(f"# {args.policy} on {args.scenario} {args.task}, teacher {args.teacher}: "
+          f"{sum(t['arrived'] for t in trials)}/{args.trials} arrived (EKF, evaluation seed {args.seed})")
+    print(f"{'trial':>5s} {'end':45s} {'steps':>5s} {'stalled':>7s} {'teacher turns':>13s} {'left':>5s} {'flips':>5s}")
+    for i, t in enumerate(trials):
+        if t["arrived"]:
+            continue
+        left = "-" if t["teacher_turn_left_share"] is None else f"{t['teacher_turn_left_share']:.2f}"
+        print(f"{i:5d} {t['end']:45s} {t['steps']:5d} {t['stalled_steps']:7d} {t['teacher_full_turn_steps']:13d} "
+              f"{left:>5s} {t['teacher_side_changes']:5d}")
+    print(f"# stalled: the student's command under {STALL_FORWARD_MPS} m/s forward, {STALL_VERTICAL_MPS} m/s "
+          f"vertical, {STALL_YAW_RAD} rad yaw; teacher turns: of those steps, the teacher's full-rate turns in "
+          f"place; flips: changes of their side; {time.time() - t0:.0f} s wall")
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps({"policy": args.policy, "teacher": args.teacher, "scenario": args.scenario,
+                                         "task": args.task, "seed": args.seed, "trials": trials}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
