@@ -194,8 +194,8 @@ def test_beside_structures_keep_every_other_obstacle_and_stand_0_6_to_0_8_m_from
             sim.reset(t.start)
             ranges, _kind = sim.obs_ranges()
             assert float(ranges.min()) > COLLISION_RANGE_M, (s.name, t.start)
-    # measured: 81 structures over these 30 seeds; most endpoints have a feature near enough that
-    # nothing fits (BESIDE_GAP_M), so far from every endpoint gets one
+    # measured: 44 structures over these 30 seeds (of 60-120 endpoints): near many endpoints a
+    # feature stands too close for another (BESIDE_GAP_M), or no sensor would keep 0.55 m from it
     assert placed >= 40
 
 
