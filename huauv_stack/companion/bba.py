@@ -222,6 +222,9 @@ BBA_VARIANTS: dict[str, BbaParams] = {
 # so that the probe's command runs again; not Table I rows. bba-glide-near follows contours
 # 0.8 m off instead of 1 m: 217/240 on the validation suite (three trials per scenario) against
 # bba-glide-late's 211/240, but its students scored lower (docs/agents.md, "A nearer teacher").
+# bba-glide-right (session 16) is level with bba-glide-wide on validation, and its students
+# scored lower (td3-lstm 218.0 of 260 over three seeds against 221.0; docs/agents.md, "Why
+# td3-lstm hovers in front of env2's half wall").
 PROBE_VARIANTS = ("bba-glide-near", "bba-glide-right")
 
 
