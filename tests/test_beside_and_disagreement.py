@@ -53,3 +53,18 @@ def test_a_teacher_never_stalls_against_itself_and_a_held_vehicle_is_a_stall():
     # the teacher would turn right at the full rate every step, never left, never switching side
     assert held["teacher_full_turn_steps"] == held["stalled_steps"]
     assert held["teacher_turn_left_share"] == 0.0 and held["teacher_side_changes"] == 0
+
+
+def test_list_misses_names_how_and_where_the_teacher_missed_beside_a_structure(tmp_path):
+    """proc500001 with its beside structures: bba-glide-wide misses both tasks of trial 0 (measured:
+    a sonar range under 0.5 m coming down 0.88 m from the air-to-water target, a sonar contact 15
+    steps into the water-to-air climb)."""
+    from beside_probe import list_misses
+
+    _plain, beside, _placed = scenario_pairs("validation", tmp_path, 2)
+    rows = list_misses("bba-glide-wide", [f for f in beside if f.stem == "proc500001"])
+    assert [m["task"] for m in rows] == ["air-water", "water-air"]
+    for m in rows:
+        assert "sonar" in m["end"]
+        assert 0.6 - 0.01 <= min(m["start_clearance_m"], m["target_clearance_m"]) < 0.8
+        assert m["end_to_target_m"] > 0.5  # a miss ends outside the 0.5 m arrival sphere
