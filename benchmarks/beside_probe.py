@@ -72,7 +72,7 @@ def list_misses(policy: str, files: list[Path]) -> list[dict]:
             if r.success:
                 continue
             t = scn.task(task)
-            clear = [min(o.signed_distance(np.asarray(q)) for o in scn.obstacles) for q in (t.start, t.target)]
+            clear = [scn.obstacle_clearance(q) for q in (t.start, t.target)]
             out.append({"scenario": f.stem, "task": task, "end": r.end, "steps": r.steps,
                         "start_clearance_m": round(clear[0], 2), "target_clearance_m": round(clear[1], 2),
                         "end_to_target_m": round(float(np.linalg.norm(r.trajectory_m[-1] - np.asarray(t.target))), 2)})
