@@ -91,3 +91,11 @@ def test_every_bundled_student_was_chosen_the_same_way_over_three_seeds(algo):
     command = text.split("```sh\n", 1)[1].split("\n```", 1)[0]
     assert SELECTION in command and command.endswith(f"--install {algo}")
     assert len(set(re.findall(r"/seed_(\d+) ", command))) >= 3
+
+
+def test_the_l1_probe_is_the_bundled_lstm_recipe_but_its_cloning_error():
+    base = _read_config_file(str(RECIPES / "bundled_single.toml"))
+    probe = _read_config_file(str(RECIPES / "probe_l1_single.toml"))
+    assert probe[2].pop("bc_loss") == "l1"
+    assert probe == base
+    assert _imitation(_read_config_file(str(RECIPES / "probe_l1_single.toml"))[2], "probe")["bc_loss"] == "l1"

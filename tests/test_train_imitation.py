@@ -91,9 +91,43 @@ def test_imitation_run_records_its_config_and_resumes(tmp_path):
     # demonstration labels, then DAgger labels for the learner's own two episodes
     assert (lab >= DEMO_EPISODE_BASE).sum() >= 2 and set(lab[lab < DEMO_EPISODE_BASE].tolist()) == {0, 1}
     assert (out / "policies" / "episode_00001.npz").is_file() and (out / "policies" / "episode_00002.npz").is_file()
+    # a run saved before the bc_loss field resumes: the field takes its default, the old behaviour
+    assert meta["imitation"]["bc_loss"] == "mse"
+    del meta["imitation"]["bc_loss"]
+    (out / "config.json").write_text(json.dumps(meta))
+    assert main(["train", "--out", str(out), "--resume", "--config", cfg, "--no-progress", "--no-tensorboard"]) == 0
     # a different [imitation] table on resume is refused with the reason
     other = _write(tmp_path, TINY.replace("bc_weight = 1.0", "bc_weight = 2.0"))
     assert main(["train", "--out", str(out), "--resume", "--config", other, "--no-progress"]) == 2
+
+
+@pytest.mark.parametrize("algo", ["td3-lstm", "sac-mlp"])
+def test_l1_cloning_takes_the_majority_side_of_split_labels(algo):
+    """Labels split 65/35 between a full-rate turn right and left for the same observations
+    (the demonstrator at a near-tie): the squared error fits their mean, 0.3, a slow turn;
+    the absolute error their median, the right turn."""
+    env = NavEnv(mode="train", max_steps=60)
+    mod = algo_module(algo)
+    labelled = ReplayBuffer(4000, 26, 3)
+    rng = np.random.default_rng(0)
+    obs, _ = env.reset(seed=0)
+    for i in range(4000):
+        right = rng.random() < 0.65
+        labelled.add(obs, np.array([0.0, 0.0, 1.0 if right else -1.0], np.float32), 0.0, obs, False, 0, i)
+    yaw = {}
+    for norm in ("mse", "l1"):
+        agent = mod.Agent(26, 3, mod.Config(batch_size=64, buffer_size=4000), max_steps=1000, seed=0,
+                          obs_low=env.observation_space.low, obs_high=env.observation_space.high)
+        agent.use_demonstrations(labelled, bc_weight=1.0, q_weight=0.0, norm=norm)
+        for _ in range(400):
+            agent.bc_step()
+        one = torch.from_numpy(obs[None, None] if agent.arch == "lstm" else obs[None])
+        x = (one - agent._offset_t) * agent._scale_t
+        with torch.no_grad():
+            yaw[norm] = float(agent.actor_mean(x).reshape(-1)[2])
+    assert abs(yaw["mse"] - 0.3) < 0.15 and yaw["l1"] > 0.8, yaw
+    with pytest.raises(ValueError, match="bc_loss"):
+        agent.use_demonstrations(labelled, 1.0, 0.0, norm="l2")
 
 
 def test_bad_imitation_tables_are_one_line_errors(tmp_path, capsys):
@@ -101,6 +135,9 @@ def test_bad_imitation_tables_are_one_line_errors(tmp_path, capsys):
     cfg = _write(tmp_path, TINY.replace("dagger = true", "daggr = true"))
     assert main(["train", "--algo", "sac-mlp", "--out", out, "--config", cfg, "--demos", "1"]) == 2
     assert "daggr" in capsys.readouterr().err
+    cfg = _write(tmp_path, TINY.replace("dagger = true", 'dagger = true\nbc_loss = "huber"'))
+    assert main(["train", "--algo", "sac-mlp", "--out", out, "--config", cfg, "--demos", "1"]) == 2
+    assert "bc_loss" in capsys.readouterr().err
     cfg = _write(tmp_path, TINY.replace('"bba-glide"', '"astar"'))
     assert main(["train", "--algo", "sac-mlp", "--out", out, "--config", cfg, "--demos", "1"]) == 2
     assert "demonstrator" in capsys.readouterr().err

@@ -10,6 +10,7 @@ Three pieces, each off by default (then training is the plain algorithm):
 - behaviour cloning: `bc_steps` actor gradient steps on the labelled buffer before the RL
   phase, and during it a BC term in the actor loss, TD3+BC style (Fujimoto and Gu 2021):
       actor loss = q_weight * (RL actor loss) / mean|Q| + bc_weight * mean ||pi(s) - a_demo||^2
+  (or the absolute error, `bc_loss = "l1"`)
   The RL term keeps its algorithm's form (TD3's -Q, SAC's alpha log pi - Q); dividing by the
   batch's mean |Q| makes the weights independent of the reward scale.
 - `dagger`: during the RL phase the demonstrator also runs beside the learner, on the
@@ -37,7 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from huauv_stack.companion.bba import BBA, BBA_VARIANTS, make_bba
-from huauv_stack.learn.agents.common import require_at_least
+from huauv_stack.learn.agents.common import BC_NORMS, require_at_least
 
 DEMONSTRATORS = tuple(BBA_VARIANTS)  # every variant name in companion/bba.py
 
@@ -56,11 +57,16 @@ class ImitationConfig:
     # observation features replaced by uniform noise in the BC input (the navigation task's
     # previous action is 20, 21, 22): see "the copycat problem" in the module docstring
     scramble_features: tuple[int, ...] = ()
+    # the BC action error: "mse" (squared, the conditional mean of the labels) or "l1" (absolute,
+    # their conditional median: at a near-tie of left and right turns, the majority's side)
+    bc_loss: str = "mse"
 
     def check(self) -> None:
         if self.demonstrator not in DEMONSTRATORS:
             raise ValueError(f"demonstrator must be one of {DEMONSTRATORS}, got {self.demonstrator!r}")
         require_at_least(self, 0, "bc_steps", "bc_steps_per_episode")
+        if self.bc_loss not in BC_NORMS:
+            raise ValueError(f"bc_loss must be one of {BC_NORMS}, got {self.bc_loss!r}")
         for k in ("action_noise", "bc_weight", "q_weight"):
             if not getattr(self, k) >= 0.0:
                 raise ValueError(f"{k} must be >= 0, got {getattr(self, k)}")

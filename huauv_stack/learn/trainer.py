@@ -36,6 +36,7 @@ from huauv_stack.learn.agents.common import (
     ReplayBuffer,
     atomic_torch_save,
     atomic_write_json,
+    config_from_dict,
     config_to_dict,
     git_commit,
     package_versions,
@@ -163,7 +164,11 @@ def _episode_limit(env) -> int:
 
 def read_spec(out: str | os.PathLike) -> dict[str, Any]:
     with open(Path(out) / CONFIG) as f:
-        return json.load(f)
+        saved = json.load(f)
+    if saved.get("imitation"):  # fields added since the run was saved take their defaults: its behaviour
+        imit = config_from_dict(ImitationConfig, saved["imitation"], source=f"{Path(out) / CONFIG} imitation")
+        saved["imitation"] = json.loads(json.dumps(config_to_dict(imit)))
+    return saved
 
 
 def train(
@@ -179,8 +184,6 @@ def train(
     out = Path(out)
     ckpt_path = out / CHECKPOINT
     mod = algo_module(spec.algo)
-    from huauv_stack.learn.agents.common import config_from_dict
-
     saved_config = read_spec(out).get("config", {}) if resume and (out / CONFIG).exists() else None
     if saved_config is not None and "precision" not in saved_config and "precision" not in spec.config:
         # a run started before the precision field trained in float32, and goes on in float32
@@ -222,7 +225,7 @@ def train(
     buffer = ReplayBuffer(cfg.buffer_size, obs_dim, act_dim)
     labelled = ReplayBuffer(cfg.buffer_size, obs_dim, act_dim) if imit.labelled else None
     if labelled is not None:
-        agent.use_demonstrations(labelled, imit.bc_weight, imit.q_weight, imit.scramble_features)
+        agent.use_demonstrations(labelled, imit.bc_weight, imit.q_weight, imit.scramble_features, imit.bc_loss)
     expert = make_demonstrator(imit.demonstrator) if imit.dagger else None
     bc_loss = None
     recent_success: deque[float] = deque(maxlen=WINDOW)

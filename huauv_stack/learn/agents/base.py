@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from huauv_stack.learn.agents.common import obs_normalizer, rng_state, set_rng_state
+from huauv_stack.learn.agents.common import BC_NORMS, obs_normalizer, rng_state, set_rng_state
 
 MODES = ("recurrent", "single")
 PRECISIONS = ("auto", "bf16", "float32")
@@ -99,6 +99,7 @@ class OffPolicyAgent:
         self.demo = None  # labelled buffer (act = the demonstrator's action), see agents.imitation
         self.bc_weight, self.q_weight = 0.0, 1.0
         self.bc_scramble: tuple[int, ...] = ()  # observation features replaced by noise in the BC input
+        self.bc_norm = "mse"  # the BC action error, one of BC_NORMS
         self.precision = resolve_precision(cfg, self.arch)
         self.build()
 
@@ -222,8 +223,11 @@ class OffPolicyAgent:
         return logs
 
     # -- behaviour cloning (agents.imitation) ----------------------------------------------
-    def use_demonstrations(self, demo, bc_weight: float, q_weight: float, scramble: tuple[int, ...] = ()) -> None:
-        self.demo, self.bc_weight, self.q_weight = demo, float(bc_weight), float(q_weight)
+    def use_demonstrations(self, demo, bc_weight: float, q_weight: float, scramble: tuple[int, ...] = (),
+                           norm: str = "mse") -> None:
+        if norm not in BC_NORMS:
+            raise ValueError(f"bc_loss must be one of {BC_NORMS}, got {norm!r}")
+        self.demo, self.bc_weight, self.q_weight, self.bc_norm = demo, float(bc_weight), float(q_weight), norm
         bad = [i for i in scramble if not 0 <= i < self.obs_dim]
         if bad:
             raise ValueError(f"scramble_features {bad} outside the observation's 0..{self.obs_dim - 1}")
@@ -235,14 +239,16 @@ class OffPolicyAgent:
         return torch.tanh(out[0]) if isinstance(out, tuple) else out
 
     def bc_loss(self) -> torch.Tensor:
-        """Mean squared action error of the actor on a batch of the labelled buffer."""
+        """The actor's action error on a batch of the labelled buffer: squared ("mse", the
+        conditional mean) or absolute ("l1", the conditional median), summed over the action."""
         b = self.sample(self.demo)
         obs = b["obs"]
         if self.bc_scramble:  # uniform over the normalised range [-1, 1]: carries no information
             obs = obs.clone()
             idx = list(self.bc_scramble)
             obs[..., idx] = torch.rand(obs[..., idx].shape, generator=self.gen) * 2.0 - 1.0
-        err = ((self.actor_mean(obs) - b["act"]) ** 2).sum(-1, keepdim=True)
+        diff = self.actor_mean(obs) - b["act"]
+        err = (diff.abs() if self.bc_norm == "l1" else diff**2).sum(-1, keepdim=True)
         return (b["w"] * err).sum() if "w" in b else err.mean()
 
     def actor_objective(self, rl_loss: torch.Tensor, q: torch.Tensor) -> torch.Tensor:

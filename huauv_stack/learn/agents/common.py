@@ -40,6 +40,13 @@ def policy_freq(t: int, max_steps: int) -> int:
     return (6 * max_steps) // (3 * max_steps - 2 * t)
 
 
+# The behaviour-cloning error. Where the demonstrator's labels for nearly one observation split
+# between a full-rate turn left and right (a wall straight ahead, docs/agents.md "Why td3-lstm
+# hovers in front of env2's half wall"), the squared error's minimiser is their mean, no turn;
+# the absolute error's is their median, the majority's side.
+BC_NORMS = ("mse", "l1")
+
+
 # -- exploration noise -----------------------------------------------------------------------
 
 
