@@ -33,18 +33,9 @@ import numpy as np  # noqa: E402
 
 from huauv_stack.learn.evaluation import count_misses, format_misses, run_suite, run_trial  # noqa: E402
 from sim.generator import generate, suite  # noqa: E402
-from sim.scenario import load_scenario, scenario_to_toml  # noqa: E402
+from sim.scenario import load_scenario, write_scenario_file  # noqa: E402
 
 DEFAULT_POLICIES = "bba-glide-wide,bundled:td3-lstm,bundled:sac-lstm"
-
-
-def write(scn, folder: Path) -> Path:
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / f"{scn.name}.toml"
-    text = scenario_to_toml(scn)
-    if not path.is_file() or path.read_text() != text:
-        path.write_text(text)
-    return path
 
 
 def scenario_pairs(suite_name: str, out: Path, count: int | None) -> tuple[list[Path], list[Path], int]:
@@ -57,8 +48,8 @@ def scenario_pairs(suite_name: str, out: Path, count: int | None) -> tuple[list[
         n = sum(f.role == "beside" for f in g.features)
         if n:
             placed += n
-            plain.append(write(generate(seed).scenario, out / "plain"))
-            beside.append(write(g.scenario, out / "beside"))
+            plain.append(write_scenario_file(generate(seed).scenario, out / "plain"))
+            beside.append(write_scenario_file(g.scenario, out / "beside"))
     return plain, beside, placed
 
 

@@ -29,7 +29,7 @@ import numpy as np  # noqa: E402
 from huauv_stack.companion import observation as ob  # noqa: E402
 from huauv_stack.companion.bba import make_bba  # noqa: E402
 from huauv_stack.learn.env import nav_context  # noqa: E402
-from huauv_stack.learn.evaluation import TRIAL_SEED_STRIDE, end_reason, load_nav_policy, trial_env  # noqa: E402
+from huauv_stack.learn.evaluation import TRIAL_SEED_STRIDE, fly_trial, load_nav_policy, trial_env  # noqa: E402
 
 STALL_FORWARD_MPS, STALL_VERTICAL_MPS, STALL_YAW_RAD = 0.02, 0.05, 0.05
 
@@ -38,24 +38,23 @@ def fly(policy, teacher, env, trial_seed: int) -> dict:
     """One trial of the student with the teacher's action beside each of its steps."""
     policy.reset()
     teacher.reset()
-    obs, info = env.reset(seed=trial_seed)
     student, labels = [], []
-    while True:
+
+    def act(obs, info):
         ctx = nav_context(env, info)
         action = policy.act(obs, ctx)
         student.append(ob.scale_action(action))
         labels.append(ob.scale_action(teacher.act(obs, ctx)))
-        last_obs = obs
-        obs, _r, term, trunc, info = env.step(action)
-        if term or trunc:
-            break
+        return action
+
+    flight = fly_trial(env, act, trial_seed)
     stalled = [i for i, c in enumerate(student) if abs(c.forward_mps) < STALL_FORWARD_MPS
                and abs(c.vertical_mps) < STALL_VERTICAL_MPS and abs(c.yaw_change_rad) < STALL_YAW_RAD]
     turns = np.array([np.sign(labels[i].yaw_change_rad) for i in stalled
                       if abs(labels[i].yaw_change_rad) >= ob.MAX_YAW_STEP_RAD - 1e-6])
     return {
-        "arrived": bool(info["arrived"]),
-        "end": end_reason(info, bool(trunc), student[-1], float(np.min(last_obs[: ob.N_RANGES]))),
+        "arrived": bool(flight.info["arrived"]),
+        "end": flight.end,
         "steps": len(student),
         "stalled_steps": len(stalled),
         "teacher_full_turn_steps": int(len(turns)),  # of the stalled steps

@@ -39,27 +39,22 @@ def noisy_trial(job: tuple) -> tuple[bool, str]:
     clipped to [-1, 1]); returns (arrived, end reason as the evaluation words it)."""
     import numpy as np
 
-    from huauv_stack.companion import observation as ob
     from huauv_stack.companion.bba import BBA
     from huauv_stack.learn.env import nav_context
-    from huauv_stack.learn.evaluation import end_reason, trial_env
+    from huauv_stack.learn.evaluation import fly_trial, trial_env
     from huauv_stack.learn.imitation import noisy
 
     params, scenario, task, trial_seed, noise_std = job
     env = trial_env(scenario, task, "ekf")
     bba = BBA(params)
     rng = np.random.default_rng([trial_seed, NOISE_STREAM])
-    obs, info = env.reset(seed=trial_seed)
-    while True:
+
+    def act(obs, info):
         action = bba.act(obs, nav_context(env, info))
-        if noise_std > 0.0:
-            action = noisy(action, noise_std, rng)
-        last_obs = obs
-        obs, _r, term, trunc, info = env.step(action)
-        if term or trunc:
-            break
-    end = end_reason(info, bool(trunc), ob.scale_action(action), float(np.min(last_obs[: ob.N_RANGES])))
-    return bool(info["arrived"]), end
+        return noisy(action, noise_std, rng) if noise_std > 0.0 else action
+
+    flight = fly_trial(env, act, trial_seed)
+    return bool(flight.info["arrived"]), flight.end
 
 
 def run(variants: list[str], noises: list[float], files: list[Path], trials_per_scenario: int,

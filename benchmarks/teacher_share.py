@@ -55,20 +55,19 @@ def supervised_trial(job: tuple) -> dict:
     steps and the reason of every hand-over to the fallback (numbers replaced by #)."""
     from huauv_stack.companion.supervisor import SupervisedPolicy, SupervisorParams
     from huauv_stack.learn.env import nav_context
-    from huauv_stack.learn.evaluation import trial_env
+    from huauv_stack.learn.evaluation import fly_trial, trial_env
 
     params, scenario, task, trial_seed, sensor_noise, overrides = job
     env = trial_env(scenario, task, "ekf", sensor_noise)
     teacher = TeacherAsPolicy(params)
     sup = SupervisedPolicy(teacher, SupervisorParams.from_cli(overrides))
     sup.reset()
-    obs, info = env.reset(seed=trial_seed)
-    while True:
+
+    def act(obs, info):
         teacher.context = nav_context(env, info)
-        action = sup.act(obs, teacher.context, position_cov=info["estimate_cov_m2"])
-        obs, _r, term, trunc, info = env.step(action)
-        if term or trunc:
-            break
+        return sup.act(obs, teacher.context, position_cov=info["estimate_cov_m2"])
+
+    info = fly_trial(env, act, trial_seed).info
     reasons = [re.sub(r"\d+(\.\d+)?", "#", why) for s in sup.switches if s.to_mode == "bba" for why in s.reasons]
     return {"arrived": bool(info["arrived"]), "collided": bool(info["collided"]), "steps": env.steps,
             "primary_steps": int(sup.sup.steps_in_mode.get("policy", 0)), "handover_reasons": reasons}

@@ -538,14 +538,19 @@ def _sensors_clear(ob: Obstacle, p: np.ndarray, tank: Tank) -> bool:
     return True
 
 
+def check_beside_fraction(beside_fraction: float) -> None:
+    """ValueError unless beside_fraction (a chance per endpoint) is in [0, 1]."""
+    if not 0.0 <= beside_fraction <= 1.0:
+        raise ValueError(f"beside_fraction must be in [0, 1], got {beside_fraction}")
+
+
 def generate(seed: int, beside_fraction: float = 0.0) -> Generated:
     """A random scenario and the features placed in it; the same seed gives the same scenario.
 
     beside_fraction > 0 (training only): after the features, each distinct start or target gets,
     with this probability, a structure BESIDE_CLEARANCE_M from it (role "beside"), drawn from a
     second RNG stream so that every other obstacle is the one of `generate(seed)`."""
-    if not 0.0 <= beside_fraction <= 1.0:
-        raise ValueError(f"beside_fraction must be in [0, 1], got {beside_fraction}")
+    check_beside_fraction(beside_fraction)
     rng = np.random.default_rng(seed)
     tank = _draw_tank(rng)
     tasks = _draw_tasks(rng, tank)

@@ -342,3 +342,17 @@ def scenario_to_toml(s: Scenario) -> str:
         lines += [f"[task.{name}]", f"start = {v(task.start)}", f"target = {v(task.target)}"]
     lines += ["[training]", f"goal_min = {v(s.goal_min)}", f"goal_max = {v(s.goal_max)}"]
     return "\n".join(lines) + "\n"
+
+
+def write_scenario_file(s: Scenario, folder: str | Path) -> Path:
+    """`folder`/NAME.toml holding scenario_to_toml(s), rewritten (atomically) only when its text
+    differs: a row's scenario_sha256 is the file's, and an unchanged file keeps its cache hits."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{s.name}.toml"
+    text = scenario_to_toml(s)
+    if not path.is_file() or path.read_text() != text:
+        tmp = path.with_suffix(".toml.tmp")
+        tmp.write_text(text)
+        tmp.replace(path)
+    return path

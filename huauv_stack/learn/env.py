@@ -27,7 +27,7 @@ from huauv_stack.companion import observation as ob
 from huauv_stack.companion.bba import NavContext
 from huauv_stack.learn.localization import make_localizer, needs_nav_sensors
 from sim.fast import ControllerHook
-from sim.generator import generate_scenario
+from sim.generator import check_beside_fraction, generate_scenario
 from sim.scenario import Scenario, load_scenario
 from sim.simulator import SimConfig, Simulator
 
@@ -65,8 +65,7 @@ class NavEnv(gym.Env):
         c = self.cfg
         if not 0.0 <= c.task_goal_fraction <= 1.0:
             raise ValueError(f"task_goal_fraction must be in [0, 1], got {c.task_goal_fraction}")
-        if not 0.0 <= c.beside_fraction <= 1.0:
-            raise ValueError(f"beside_fraction must be in [0, 1], got {c.beside_fraction}")
+        check_beside_fraction(c.beside_fraction)  # here too: without randomize_scenarios nothing is generated
         if c.mode not in ("eval", "train"):
             raise ValueError(f"mode must be 'eval' or 'train', got {c.mode!r}")
         if c.reward not in REWARDS:

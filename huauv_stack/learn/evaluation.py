@@ -69,6 +69,36 @@ def end_reason(info: dict, truncated: bool, last_cmd: obs_mod.VelocityCommand, n
     return f"{cause} ({info.get('range_sensor') or '?'}), {manoeuvre}{unseen}"
 
 
+@dataclass
+class Flight:
+    """One trial as the env flew it, before any row's bookkeeping."""
+
+    info: dict  # the last step's info
+    truncated: bool
+    last_action: np.ndarray  # policy units
+    last_obs: np.ndarray  # the observation the last action was chosen on
+    trajectory_m: list  # positions (world ENU), reset's first
+
+    @property
+    def end(self) -> str:
+        return end_reason(self.info, self.truncated, obs_mod.scale_action(self.last_action),
+                          float(np.min(self.last_obs[: obs_mod.N_RANGES])))
+
+
+def fly_trial(env, act: Callable[[np.ndarray, dict], np.ndarray], trial_seed: int) -> Flight:
+    """reset(seed=trial_seed), then act(obs, info) -> action every step until the episode ends
+    (the caller resets its policy first)."""
+    obs, info = env.reset(seed=trial_seed)
+    traj = [info["position_m"]]
+    while True:
+        action = act(obs, info)
+        last_obs = obs
+        obs, _r, term, trunc, info = env.step(action)
+        traj.append(info["position_m"])
+        if term or trunc:
+            return Flight(info, bool(trunc), action, last_obs, traj)
+
+
 @contextmanager
 def trial_map(workers: int) -> Iterator[Callable]:
     """A map(fn, jobs) that yields results in order, over `workers` forked processes (1: in this
@@ -134,17 +164,8 @@ def run_trial(policy_spec: str, scenario: str, task: str, trial_seed: int, local
         def fly(obs, info):  # the estimate's covariance, as the navigator has it from its EKF
             return policy.act(obs, nav_context(env, info), position_cov=info["estimate_cov_m2"])
     policy.reset()
-    obs, info = env.reset(seed=trial_seed)
-    traj = [info["position_m"]]
-    while True:
-        action = fly(obs, info)
-        last_obs = obs
-        obs, _r, term, trunc, info = env.step(action)
-        traj.append(info["position_m"])
-        if term or trunc:
-            break
-    flown = {}
-    end = end_reason(info, bool(trunc), obs_mod.scale_action(action), float(np.min(last_obs[: obs_mod.N_RANGES])))
+    flight = fly_trial(env, fly, trial_seed)
+    info, trunc, end, flown = flight.info, flight.truncated, flight.end, {}
     if supervisor is not None:
         flown = {"policy_steps": int(policy.sup.steps_in_mode.get("policy", 0)),
                  "handovers": sum(s.to_mode == "bba" for s in policy.switches)}
@@ -157,7 +178,7 @@ def run_trial(policy_spec: str, scenario: str, task: str, trial_seed: int, local
         t_air_s=float(info["t_air_s"]),
         t_water_s=float(info["t_water_s"]),
         steps=env.steps,
-        trajectory_m=np.array(traj),
+        trajectory_m=np.array(flight.trajectory_m),
         end=end,
         **flown,
     )
@@ -578,23 +599,13 @@ def write_suite_scenarios(suite_name: str, folder: Path, count: int | None = Non
     rewritten only when its text differs (the generator is deterministic per seed)."""
     from sim.generator import suite as get_suite
     from sim.generator import suite_scenarios
-    from sim.scenario import scenario_to_toml
+    from sim.scenario import write_scenario_file
 
     try:
         get_suite(suite_name)
     except ValueError as err:
         raise UserError(f"--suite {err}") from None
-    folder.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for scn in suite_scenarios(suite_name, count):
-        p = folder / f"{scn.name}.toml"
-        text = scenario_to_toml(scn)
-        if not p.is_file() or p.read_text() != text:
-            tmp = p.with_suffix(".toml.tmp")
-            tmp.write_text(text)
-            tmp.replace(p)
-        paths.append(p)
-    return paths
+    return [write_scenario_file(scn, folder) for scn in suite_scenarios(suite_name, count)]
 
 
 def _suite_trial_job(args):
