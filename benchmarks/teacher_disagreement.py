@@ -32,19 +32,22 @@ from huauv_stack.learn.env import nav_context  # noqa: E402
 from huauv_stack.learn.evaluation import TRIAL_SEED_STRIDE, fly_trial, load_nav_policy, trial_env  # noqa: E402
 
 STALL_FORWARD_MPS, STALL_VERTICAL_MPS, STALL_YAW_RAD = 0.02, 0.05, 0.05
+HEADING_INDEX = ob.TARGET_DISTANCE_INDEX + 1  # the observation's heading error to the target (rad)
+PROBE_HEADINGS = (-0.3, 0.3)  # heading errors (rad) the student's yaw is probed with at a stall
 
 
 def fly(policy, teacher, env, trial_seed: int) -> dict:
     """One trial of the student with the teacher's action beside each of its steps."""
     policy.reset()
     teacher.reset()
-    student, labels = [], []
+    student, labels, seen = [], [], []
 
     def act(obs, info):
         ctx = nav_context(env, info)
         action = policy.act(obs, ctx)
         student.append(ob.scale_action(action))
         labels.append(ob.scale_action(teacher.act(obs, ctx)))
+        seen.append((obs.copy(), ctx))
         return action
 
     flight = fly_trial(env, act, trial_seed)
@@ -52,6 +55,14 @@ def fly(policy, teacher, env, trial_seed: int) -> dict:
                and abs(c.vertical_mps) < STALL_VERTICAL_MPS and abs(c.yaw_change_rad) < STALL_YAW_RAD]
     turns = np.array([np.sign(labels[i].yaw_change_rad) for i in stalled
                       if abs(labels[i].yaw_change_rad) >= ob.MAX_YAW_STEP_RAD - 1e-6])
+    probe = {}
+    if stalled:  # the middle stalled step: what the student's yaw answers to there
+        k = stalled[len(stalled) // 2]
+        obs, ctx = seen[k]
+        probe = {"probe_step": k, "heading_err_rad": float(obs[HEADING_INDEX]),
+                 "student_yaw_rad": student[k].yaw_change_rad, "teacher_yaw_rad": labels[k].yaw_change_rad}
+        for h in PROBE_HEADINGS:
+            probe[f"student_yaw_rad_at_heading_{h:+.1f}"] = yaw_at_heading(policy, obs, ctx, h)
     return {
         "arrived": bool(flight.info["arrived"]),
         "end": flight.end,
@@ -60,7 +71,17 @@ def fly(policy, teacher, env, trial_seed: int) -> dict:
         "teacher_full_turn_steps": int(len(turns)),  # of the stalled steps
         "teacher_turn_left_share": float(np.mean(turns > 0)) if len(turns) else None,
         "teacher_side_changes": int(np.sum(turns[1:] != turns[:-1])) if len(turns) > 1 else 0,
+        **probe,
     }
+
+
+def yaw_at_heading(policy, obs: np.ndarray, ctx, heading_err_rad: float) -> float:
+    """The student's yaw change (rad) on `obs` with its heading error replaced, from a fresh
+    state (a memoryless student's answer; a recurrent one answers as at an episode's start)."""
+    changed = obs.copy()
+    changed[HEADING_INDEX] = heading_err_rad
+    policy.reset()
+    return ob.scale_action(policy.act(changed, ctx)).yaw_change_rad
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -81,16 +102,22 @@ def main(argv: list[str] | None = None) -> int:
     trials = [fly(policy, teacher, env, args.seed * TRIAL_SEED_STRIDE + i) for i in range(args.trials)]
     print(f"# {args.policy} on {args.scenario} {args.task}, teacher {args.teacher}: "
           f"{sum(t['arrived'] for t in trials)}/{args.trials} arrived (EKF, evaluation seed {args.seed})")
-    print(f"{'trial':>5s} {'end':45s} {'steps':>5s} {'stalled':>7s} {'teacher turns':>13s} {'left':>5s} {'flips':>5s}")
+    print(f"{'trial':>5s} {'end':45s} {'steps':>5s} {'stalled':>7s} {'teacher turns':>13s} {'left':>5s} {'flips':>5s}"
+          f" {'heading':>7s} {'yaw':>6s} {'teacher':>7s} {'yaw@-0.3':>8s} {'yaw@+0.3':>8s}")
     for i, t in enumerate(trials):
         if t["arrived"]:
             continue
         left = "-" if t["teacher_turn_left_share"] is None else f"{t['teacher_turn_left_share']:.2f}"
+        probe = ("" if "probe_step" not in t else
+                 f" {t['heading_err_rad']:7.2f} {t['student_yaw_rad']:6.3f} {t['teacher_yaw_rad']:7.3f}"
+                 f" {t['student_yaw_rad_at_heading_-0.3']:8.3f} {t['student_yaw_rad_at_heading_+0.3']:8.3f}")
         print(f"{i:5d} {t['end']:45s} {t['steps']:5d} {t['stalled_steps']:7d} {t['teacher_full_turn_steps']:13d} "
-              f"{left:>5s} {t['teacher_side_changes']:5d}")
+              f"{left:>5s} {t['teacher_side_changes']:5d}{probe}")
     print(f"# stalled: the student's command under {STALL_FORWARD_MPS} m/s forward, {STALL_VERTICAL_MPS} m/s "
           f"vertical, {STALL_YAW_RAD} rad yaw; teacher turns: of those steps, the teacher's full-rate turns in "
-          f"place; flips: changes of their side; {time.time() - t0:.0f} s wall")
+          f"place; flips: changes of their side; at the middle stalled step: heading error (rad), the student's and "
+          f"the teacher's yaw change (rad, + left) and the student's with the heading error set to -0.3 and +0.3 "
+          f"rad; {time.time() - t0:.0f} s wall")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"policy": args.policy, "teacher": args.teacher, "scenario": args.scenario,
