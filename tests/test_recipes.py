@@ -93,9 +93,11 @@ def test_every_bundled_student_was_chosen_the_same_way_over_three_seeds(algo):
     assert len(set(re.findall(r"/seed_(\d+) ", command))) >= 3
 
 
-def test_the_l1_probe_is_the_bundled_lstm_recipe_but_its_cloning_error():
+@pytest.mark.parametrize("name,key,value", [("probe_l1_single.toml", "bc_loss", "l1"),
+                                            ("probe_jitter_single.toml", "heading_jitter_rad", 0.5)])
+def test_a_session_17_probe_is_the_bundled_lstm_recipe_but_one_imitation_key(name, key, value):
     base = _read_config_file(str(RECIPES / "bundled_single.toml"))
-    probe = _read_config_file(str(RECIPES / "probe_l1_single.toml"))
-    assert probe[2].pop("bc_loss") == "l1"
+    probe = _read_config_file(str(RECIPES / name))
+    assert _imitation(probe[2], name)[key] == value
+    assert probe[2].pop(key) == value
     assert probe == base
-    assert _imitation(_read_config_file(str(RECIPES / "probe_l1_single.toml"))[2], "probe")["bc_loss"] == "l1"

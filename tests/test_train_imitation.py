@@ -30,6 +30,7 @@ bc_steps_per_episode = 2
 bc_weight = 1.0
 dagger = true
 scramble_features = [20, 21, 22]
+heading_jitter_rad = 0.3
 """
 
 
@@ -90,6 +91,9 @@ def test_imitation_run_records_its_config_and_resumes(tmp_path):
     lab = ck["labelled"]["episode"].numpy()
     # demonstration labels, then DAgger labels for the learner's own two episodes
     assert (lab >= DEMO_EPISODE_BASE).sum() >= 2 and set(lab[lab < DEMO_EPISODE_BASE].tolist()) == {0, 1}
+    from huauv_stack.learn.imitation import COPY_EPISODE_OFFSET  # and the DAgger states' relabelled copies
+
+    assert {0, 1} <= set((lab[lab >= COPY_EPISODE_OFFSET] - COPY_EPISODE_OFFSET).tolist())
     assert (out / "policies" / "episode_00001.npz").is_file() and (out / "policies" / "episode_00002.npz").is_file()
     # a run saved before the bc_loss field resumes: the field takes its default, the old behaviour
     assert meta["imitation"]["bc_loss"] == "mse"
@@ -130,6 +134,34 @@ def test_l1_cloning_takes_the_majority_side_of_split_labels(algo):
         agent.use_demonstrations(labelled, 1.0, 0.0, norm="l2")
 
 
+def test_heading_jitter_adds_a_relabelled_copy_of_every_labelled_state():
+    """heading_jitter_rad: each demonstration state comes back once more with its heading error
+    moved by at most the jitter, the ranges unchanged, labelled with the demonstrator's own
+    answer for the copy; the copies are the same on a second run (resume)."""
+    from huauv_stack.learn.imitation import COPY_EPISODE_OFFSET, HEADING_INDEX
+
+    imit = ImitationConfig(demonstrator="bba-glide-wide", heading_jitter_rad=0.4)
+    runs = []
+    for _ in range(2):
+        env = NavEnv(mode="train", max_steps=40)
+        executed, labelled = ReplayBuffer(1000, 26, 3), ReplayBuffer(1000, 26, 3)
+        prefill_with_demonstrations(env, executed, 2, seed=5, imitation=imit, labelled=labelled)
+        runs.append(labelled)
+    lab = runs[0]
+    n = len(lab)
+    orig, copy = lab.episode[:n] < COPY_EPISODE_OFFSET, lab.episode[:n] >= COPY_EPISODE_OFFSET
+    assert orig.sum() == copy.sum() == len(executed) and copy.sum() >= 2
+    for ep in set(lab.episode[:n][orig].tolist()):
+        a, b = lab.obs[:n][lab.episode[:n] == ep], lab.obs[:n][lab.episode[:n] == ep + COPY_EPISODE_OFFSET]
+        assert np.array_equal(a[:, :HEADING_INDEX], b[:, :HEADING_INDEX])  # ranges, previous action, distance
+        moved = np.abs(np.remainder(b[:, HEADING_INDEX] - a[:, HEADING_INDEX] + np.pi, 2 * np.pi) - np.pi)
+        assert moved.max() <= 0.4 + 1e-5 and moved.mean() > 0.05
+        assert np.array_equal(lab.step[:n][lab.episode[:n] == ep + COPY_EPISODE_OFFSET], np.arange(len(b)))
+    assert np.array_equal(runs[0].obs[:n], runs[1].obs[:n]) and np.array_equal(runs[0].act[:n], runs[1].act[:n])
+    # a copy's label is the demonstrator's answer to the copy, which differs from the original's somewhere
+    assert not np.array_equal(lab.act[:n][orig], lab.act[:n][copy])
+
+
 def test_bad_imitation_tables_are_one_line_errors(tmp_path, capsys):
     out = str(tmp_path / "r")
     cfg = _write(tmp_path, TINY.replace("dagger = true", "daggr = true"))
@@ -138,6 +170,9 @@ def test_bad_imitation_tables_are_one_line_errors(tmp_path, capsys):
     cfg = _write(tmp_path, TINY.replace("dagger = true", 'dagger = true\nbc_loss = "huber"'))
     assert main(["train", "--algo", "sac-mlp", "--out", out, "--config", cfg, "--demos", "1"]) == 2
     assert "bc_loss" in capsys.readouterr().err
+    cfg = _write(tmp_path, TINY.replace("heading_jitter_rad = 0.3", "heading_jitter_rad = 4.0"))
+    assert main(["train", "--algo", "sac-mlp", "--out", out, "--config", cfg, "--demos", "1"]) == 2
+    assert "heading_jitter_rad" in capsys.readouterr().err
     cfg = _write(tmp_path, TINY.replace('"bba-glide"', '"astar"'))
     assert main(["train", "--algo", "sac-mlp", "--out", out, "--config", cfg, "--demos", "1"]) == 2
     assert "demonstrator" in capsys.readouterr().err

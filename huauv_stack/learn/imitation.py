@@ -33,11 +33,13 @@ scenarios), never from an evaluation scenario.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from huauv_stack.companion.bba import BBA, BBA_VARIANTS, make_bba
+from huauv_stack.companion import observation as ob
+from huauv_stack.companion.bba import BBA, BBA_VARIANTS, NavContext, make_bba
 from huauv_stack.learn.agents.common import BC_NORMS, require_at_least
 
 DEMONSTRATORS = tuple(BBA_VARIANTS)  # every variant name in companion/bba.py
@@ -60,6 +62,10 @@ class ImitationConfig:
     # the BC action error: "mse" (squared, the conditional mean of the labels) or "l1" (absolute,
     # their conditional median: at a near-tie of left and right turns, the majority's side)
     bc_loss: str = "mse"
+    # > 0: every labelled state also goes to the labelled buffer once more with its heading error
+    # to the target moved by U(-j, j) rad and the demonstrator's action for that copy (relabelled
+    # copies; see `relabelled_copies`)
+    heading_jitter_rad: float = 0.0
 
     def check(self) -> None:
         if self.demonstrator not in DEMONSTRATORS:
@@ -67,6 +73,8 @@ class ImitationConfig:
         require_at_least(self, 0, "bc_steps", "bc_steps_per_episode")
         if self.bc_loss not in BC_NORMS:
             raise ValueError(f"bc_loss must be one of {BC_NORMS}, got {self.bc_loss!r}")
+        if not 0.0 <= self.heading_jitter_rad <= math.pi:
+            raise ValueError(f"heading_jitter_rad must be in [0, pi], got {self.heading_jitter_rad}")
         for k in ("action_noise", "bc_weight", "q_weight"):
             if not getattr(self, k) >= 0.0:
                 raise ValueError(f"{k} must be >= 0, got {getattr(self, k)}")
@@ -87,3 +95,32 @@ def noisy(action: np.ndarray, std: float, rng: np.random.Generator) -> np.ndarra
     if std <= 0.0:
         return action
     return np.clip(action + rng.normal(0.0, std, action.shape), -1.0, 1.0).astype(np.float32)
+
+
+COPY_EPISODE_OFFSET = 1 << 40  # episode ids of relabelled copies: the source episode's id + this
+COPY_STREAM = 11  # last word of the copies' RNG seed
+HEADING_INDEX = ob.TARGET_DISTANCE_INDEX + 1  # the observation's heading error to the target (rad)
+
+
+def relabelled_copies(demonstrator: BBA, states: list[tuple[np.ndarray, NavContext]], jitter_rad: float,
+                      seed: int, episode: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(observation, label) for one episode's labelled states, each with its heading error moved
+    by U(-jitter_rad, jitter_rad) (wrapped) and the demonstrator's fresh answer for it.
+
+    Why: where a wall stands between the vehicle and a target nearly straight ahead, the
+    demonstrator turns to the side with the cheaper free direction, a choice that hinges on the
+    gaps in the ranges as much as on the heading error, and it never lingers there. Its student
+    reads the heading error more than the gaps; a smooth fit of a sharp choice has a zero, and at
+    that heading error it stops turning and hovers (docs/agents.md, "The median of split
+    labels"). Copies at other heading errors, with the same ranges, show the student where the
+    demonstrator's side changes for those ranges. The draws depend on (seed, episode) only, so a
+    resumed run makes the same copies."""
+    rng = np.random.default_rng([int(seed), int(episode), COPY_STREAM])
+    out = []
+    for obs, ctx in states:
+        moved = np.array(obs, np.float32, copy=True)
+        moved[HEADING_INDEX] = math.remainder(float(moved[HEADING_INDEX]) + rng.uniform(-jitter_rad, jitter_rad),
+                                              2.0 * math.pi)
+        demonstrator.reset()
+        out.append((moved, demonstrator.act(moved, ctx)))
+    return out

@@ -43,7 +43,13 @@ from huauv_stack.learn.agents.common import (
     torch_load,
 )
 from huauv_stack.learn.env import nav_context
-from huauv_stack.learn.imitation import ImitationConfig, make_demonstrator, noisy
+from huauv_stack.learn.imitation import (
+    COPY_EPISODE_OFFSET,
+    ImitationConfig,
+    make_demonstrator,
+    noisy,
+    relabelled_copies,
+)
 
 CHECKPOINT = "checkpoint.pt"
 CONFIG = "config.json"
@@ -113,17 +119,32 @@ def prefill_with_demonstrations(env, buffer: ReplayBuffer, episodes: int, seed: 
         ep = DEMO_EPISODE_BASE + i
         obs, info = env.reset(seed=episode_seed(seed, ep))
         expert.reset()
-        t, terminated, truncated = 0, False, False
+        t, terminated, truncated, states = 0, False, False, []
         while not (terminated or truncated):
-            label = expert.act(obs, nav_context(env, info))
+            ctx = nav_context(env, info)
+            label = expert.act(obs, ctx)
             action = noisy(label, imitation.action_noise, noise_rng)
             next_obs, reward, terminated, truncated, info = env.step(action)
             buffer.add(obs, action, reward, next_obs, terminated, ep, t)
             if labelled is not None:
                 labelled.add(obs, label, reward, next_obs, terminated, ep, t)
+                states.append((obs, ctx))
             obs, t = next_obs, t + 1
+        add_relabelled_copies(labelled, imitation, states, seed, ep)
         steps += t
     return steps
+
+
+def add_relabelled_copies(labelled: ReplayBuffer | None, imit: ImitationConfig, states: list, seed: int,
+                          episode: int) -> None:
+    """After an episode: its labelled states' heading-jittered copies (imitation.relabelled_copies),
+    as one run of consecutive steps of their own episode id, so that the episode's own windows
+    stay whole."""
+    if labelled is None or imit.heading_jitter_rad <= 0.0 or not states:
+        return
+    copies = relabelled_copies(make_demonstrator(imit.demonstrator), states, imit.heading_jitter_rad, seed, episode)
+    for t, (obs, label) in enumerate(copies):
+        labelled.add(obs, label, 0.0, obs, False, COPY_EPISODE_OFFSET + episode, t)
 
 
 def pretrain_actor(agent, steps: int, progress: bool) -> float:
@@ -318,15 +339,17 @@ def train(
             if expert is not None:
                 expert.reset()
             t_ep = time.perf_counter()
-            ep_reward, goals, t = 0.0, 0, 0
+            ep_reward, goals, t, states = 0.0, 0, 0, []
             terminated = truncated = False
             while not (terminated or truncated):
                 action = agent.act(obs, global_step, explore=True)
-                label = expert.act(obs, nav_context(env, info)) if expert is not None else None
+                ctx = nav_context(env, info) if expert is not None else None
+                label = expert.act(obs, ctx) if expert is not None else None
                 next_obs, reward, terminated, truncated, info = env.step(action)
                 buffer.add(obs, action, reward, next_obs, terminated, episode, t)
                 if label is not None:
                     labelled.add(obs, label, reward, next_obs, terminated, episode, t)
+                    states.append((obs, ctx))
                 if "goals_reached" in info:
                     goals = int(info["goals_reached"])
                 elif info.get("is_success") or info.get("arrived"):
@@ -337,6 +360,7 @@ def train(
                 global_step += 1
                 if global_step > cfg.start_steps:
                     logs = agent.update(buffer, global_step) or logs
+            add_relabelled_copies(labelled, imit, states, spec.seed, episode)
             for _ in range(imit.bc_steps_per_episode if labelled is not None and len(labelled) else 0):
                 agent.bc_step()
             ep_s = time.perf_counter() - t_ep
