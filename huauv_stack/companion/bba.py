@@ -73,9 +73,8 @@ class BbaParams:
     # against the LIDAR's 270 (docs/navigation.md, "bba-glide-late"); inf: glide from the start
     descend_within_m: float = math.inf
     # glide only: the cost of a free direction to the left (positive angle) over one to the
-    # right, in rad of deviation. At 0, two free directions of equal cost on either side give the
-    # student both labels for nearly the same observation; it learns their mean, no turn at all,
-    # and hovers (docs/agents.md, "Why td3-lstm hovers in front of env2's half wall")
+    # right, in rad of deviation, so that near-ties go to the right (a probe against td3-lstm's
+    # hover in env2; docs/agents.md, "Why td3-lstm hovers in front of env2's half wall")
     turn_bias_rad: float = 0.0
 
 

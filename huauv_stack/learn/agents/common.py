@@ -41,9 +41,9 @@ def policy_freq(t: int, max_steps: int) -> int:
 
 
 # The behaviour-cloning error. Where the demonstrator's labels for nearly one observation split
-# between a full-rate turn left and right (a wall straight ahead, docs/agents.md "Why td3-lstm
-# hovers in front of env2's half wall"), the squared error's minimiser is their mean, no turn;
-# the absolute error's is their median, the majority's side.
+# between a turn left and right, the squared error's minimiser is their mean, a weaker turn; the
+# absolute error's is their median, the majority's side. (Probed against td3-lstm's hover in
+# env2 in session 17: not its cause, docs/agents.md "The median of split labels".)
 BC_NORMS = ("mse", "l1")
 
 
