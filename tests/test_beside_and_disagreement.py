@@ -53,6 +53,13 @@ def test_a_teacher_never_stalls_against_itself_and_a_held_vehicle_is_a_stall():
     # the teacher would turn right at the full rate every step, never left, never switching side
     assert held["teacher_full_turn_steps"] == held["stalled_steps"]
     assert held["teacher_turn_left_share"] == 0.0 and held["teacher_side_changes"] == 0
+    # the probe at the middle stalled step: the heading error there is the start's, -33.7 deg
+    # (EKF noise aside), the teacher turns right at full rate, and a held student answers
+    # nothing to any heading error
+    assert abs(held["heading_err_rad"] - np.radians(-33.7)) < 0.1
+    assert held["teacher_yaw_rad"] == -ob.MAX_YAW_STEP_RAD
+    assert held["student_yaw_rad_at_heading_-0.3"] == held["student_yaw_rad_at_heading_+0.3"] == 0.0
+    assert "probe_step" not in own  # a teacher flying itself never stalls
 
 
 def test_list_misses_names_how_and_where_the_teacher_missed_beside_a_structure(tmp_path):
