@@ -94,7 +94,8 @@ def test_every_bundled_student_was_chosen_the_same_way_over_three_seeds(algo):
 
 
 @pytest.mark.parametrize("name,key,value", [("probe_l1_single.toml", "bc_loss", "l1"),
-                                            ("probe_jitter_single.toml", "heading_jitter_rad", 0.5)])
+                                            ("probe_jitter_single.toml", "heading_jitter_rad", 0.5),
+                                            ("probe_rotate_single.toml", "rotation_beams", 2)])
 def test_a_session_17_probe_is_the_bundled_lstm_recipe_but_one_imitation_key(name, key, value):
     base = _read_config_file(str(RECIPES / "bundled_single.toml"))
     probe = _read_config_file(str(RECIPES / name))

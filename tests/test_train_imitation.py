@@ -162,6 +162,45 @@ def test_heading_jitter_adds_a_relabelled_copy_of_every_labelled_state():
     assert not np.array_equal(lab.act[:n][orig], lab.act[:n][copy])
 
 
+def test_a_rotated_copy_is_the_view_after_a_yaw_in_place_in_the_real_env():
+    """rotated(obs, sensor, k) against the simulator: the vehicle put at the same place yawed by k
+    LIDAR beam spacings reads the same ranges on the beams the ring keeps, and the heading error
+    falls by the yaw (noise off, true localization)."""
+    from controllers.beams import beam_angles_rad
+    from huauv_stack.learn.imitation import HEADING_INDEX, rotated
+
+    env = NavEnv(scenario="env1", task="air-water", mode="eval", sensor_noise=False, localization="truth")
+    where = {"start": (1.0, -1.0, 2.5), "target": (3.6, -2.4, -1.0)}  # beside env1's column, in air
+    obs, info = env.reset(seed=0, options={**where, "yaw_rad": 0.0})
+    sensor = nav_context(env, info).range_sensor
+    assert sensor == "lidar" and obs[:20].min() < 1.0  # the column in view
+    ang = beam_angles_rad(sensor)
+    spacing = float(ang[-1] - ang[0]) / (len(ang) - 1)
+    for k in (1, -2):
+        seen, _ = env.reset(seed=0, options={**where, "yaw_rad": k * spacing})
+        view = rotated(obs, sensor, k)
+        kept = slice(0, 20 - k) if k > 0 else slice(-k, 20)
+        assert np.allclose(view[kept], seen[kept], atol=0.02), (k, view[:20], seen[:20])
+        assert np.isclose(view[HEADING_INDEX], seen[HEADING_INDEX], atol=1e-4)
+
+
+def test_rotation_beams_adds_a_relabelled_view_of_every_labelled_state():
+    from huauv_stack.learn.imitation import COPY_EPISODE_OFFSET
+
+    imit = ImitationConfig(demonstrator="bba-glide-wide", rotation_beams=2)
+    env = NavEnv(mode="train", max_steps=40)
+    executed, labelled = ReplayBuffer(1000, 26, 3), ReplayBuffer(1000, 26, 3)
+    prefill_with_demonstrations(env, executed, 2, seed=5, imitation=imit, labelled=labelled)
+    n = len(labelled)
+    copy = labelled.episode[:n] >= COPY_EPISODE_OFFSET
+    assert copy.sum() == len(executed) == n - copy.sum()
+    # every copy is a view of its source state turned by 1 or 2 beams: the ranges, shifted
+    src, cp = labelled.obs[:n][~copy], labelled.obs[:n][copy]
+    shifted = [any(np.array_equal(c[2:18], np.roll(o[:20], -k)[2:18]) for k in (-2, -1, 1, 2))
+               for o, c in zip(src, cp, strict=True)]
+    assert np.mean(shifted) == 1.0
+
+
 def test_bad_imitation_tables_are_one_line_errors(tmp_path, capsys):
     out = str(tmp_path / "r")
     cfg = _write(tmp_path, TINY.replace("dagger = true", "daggr = true"))

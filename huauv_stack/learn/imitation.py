@@ -38,6 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controllers.beams import beam_angles_rad
 from huauv_stack.companion import observation as ob
 from huauv_stack.companion.bba import BBA, BBA_VARIANTS, NavContext, make_bba
 from huauv_stack.learn.agents.common import BC_NORMS, require_at_least
@@ -66,11 +67,14 @@ class ImitationConfig:
     # to the target moved by U(-j, j) rad and the demonstrator's action for that copy (relabelled
     # copies; see `relabelled_copies`)
     heading_jitter_rad: float = 0.0
+    # > 0: every labelled state also goes to the labelled buffer as seen after a yaw in place by
+    # k beams (k uniform in -K..K, not 0), with the demonstrator's action for that view
+    rotation_beams: int = 0
 
     def check(self) -> None:
         if self.demonstrator not in DEMONSTRATORS:
             raise ValueError(f"demonstrator must be one of {DEMONSTRATORS}, got {self.demonstrator!r}")
-        require_at_least(self, 0, "bc_steps", "bc_steps_per_episode")
+        require_at_least(self, 0, "bc_steps", "bc_steps_per_episode", "rotation_beams")
         if self.bc_loss not in BC_NORMS:
             raise ValueError(f"bc_loss must be one of {BC_NORMS}, got {self.bc_loss!r}")
         if not 0.0 <= self.heading_jitter_rad <= math.pi:
@@ -102,25 +106,48 @@ COPY_STREAM = 11  # last word of the copies' RNG seed
 HEADING_INDEX = ob.TARGET_DISTANCE_INDEX + 1  # the observation's heading error to the target (rad)
 
 
-def relabelled_copies(demonstrator: BBA, states: list[tuple[np.ndarray, NavContext]], jitter_rad: float,
+def relabelled_copies(demonstrator: BBA, states: list[tuple[np.ndarray, NavContext]], imit: ImitationConfig,
                       seed: int, episode: int) -> list[tuple[np.ndarray, np.ndarray]]:
-    """(observation, label) for one episode's labelled states, each with its heading error moved
-    by U(-jitter_rad, jitter_rad) (wrapped) and the demonstrator's fresh answer for it.
+    """(observation, label) copies of one episode's labelled states, each labelled with the
+    demonstrator's fresh answer for the copy: with `heading_jitter_rad`, one per state with its
+    heading error moved by U(-j, j) (wrapped); with `rotation_beams` K, one per state as seen
+    with the vehicle yawed in place by k beams, k uniform in -K..K without 0 (`rotated`).
 
     Why: where a wall stands between the vehicle and a target nearly straight ahead, the
-    demonstrator turns to the side with the cheaper free direction, a choice that hinges on the
-    gaps in the ranges as much as on the heading error, and it never lingers there. Its student
-    reads the heading error more than the gaps; a smooth fit of a sharp choice has a zero, and at
-    that heading error it stops turning and hovers (docs/agents.md, "The median of split
-    labels"). Copies at other heading errors, with the same ranges, show the student where the
-    demonstrator's side changes for those ranges. The draws depend on (seed, episode) only, so a
-    resumed run makes the same copies."""
+    demonstrator turns to the side of the cheaper free direction and, once turning, commits: the
+    turn brings that side's gap nearer the heading. A student that reads the heading error more
+    than the gaps fits the demonstrator's jump with a zero, and at that heading error it stops
+    turning and hovers (docs/agents.md, "The median of split labels"). Jittered copies show where
+    the side changes with the heading error for the same ranges; rotated copies show the labels
+    along the turn itself, the direction in which the student's answer decides whether it
+    commits. The draws depend on (seed, episode) only, so a resumed run makes the same copies."""
     rng = np.random.default_rng([int(seed), int(episode), COPY_STREAM])
     out = []
     for obs, ctx in states:
-        moved = np.array(obs, np.float32, copy=True)
-        moved[HEADING_INDEX] = math.remainder(float(moved[HEADING_INDEX]) + rng.uniform(-jitter_rad, jitter_rad),
-                                              2.0 * math.pi)
-        demonstrator.reset()
-        out.append((moved, demonstrator.act(moved, ctx)))
+        if imit.heading_jitter_rad > 0.0:
+            moved = np.array(obs, np.float32, copy=True)
+            j = imit.heading_jitter_rad
+            moved[HEADING_INDEX] = math.remainder(float(moved[HEADING_INDEX]) + rng.uniform(-j, j), 2 * math.pi)
+            demonstrator.reset()
+            out.append((moved, demonstrator.act(moved, ctx)))
+        if imit.rotation_beams > 0:
+            k = int(rng.integers(1, imit.rotation_beams + 1)) * (1 if rng.random() < 0.5 else -1)
+            turned = rotated(obs, ctx.range_sensor, k)
+            demonstrator.reset()
+            out.append((turned, demonstrator.act(turned, ctx)))
+    return out
+
+
+def rotated(obs: np.ndarray, sensor: str, beams: int) -> np.ndarray:
+    """The observation as seen after yawing in place by `beams` beam spacings (positive: left):
+    the ranges move `beams` places toward the right end of the ring (beam angles increase to the
+    left), the beams that come in at the ring's edge repeat its last reading, and the heading
+    error falls by the same angle (wrapped). Distance and elevation are unchanged."""
+    ang = beam_angles_rad(sensor)
+    spacing = float(ang[-1] - ang[0]) / (len(ang) - 1)
+    out = np.array(obs, np.float32, copy=True)
+    r = np.asarray(obs[: ob.N_RANGES], np.float32)
+    idx = np.clip(np.arange(ob.N_RANGES) + beams, 0, ob.N_RANGES - 1)
+    out[: ob.N_RANGES] = r[idx]
+    out[HEADING_INDEX] = math.remainder(float(obs[HEADING_INDEX]) - beams * spacing, 2 * math.pi)
     return out
