@@ -34,6 +34,7 @@ from huauv_stack.learn.evaluation import TRIAL_SEED_STRIDE, fly_trial, load_nav_
 STALL_FORWARD_MPS, STALL_VERTICAL_MPS, STALL_YAW_RAD = 0.02, 0.05, 0.05
 HEADING_INDEX = ob.TARGET_DISTANCE_INDEX + 1  # the observation's heading error to the target (rad)
 PROBE_HEADINGS = (-0.3, 0.3)  # heading errors (rad) the student's yaw is probed with at a stall
+SWEEP_HEADINGS = np.linspace(-0.6, 0.6, 13)  # and the sweep printed for the first missed trial
 
 
 def fly(policy, teacher, env, trial_seed: int) -> dict:
@@ -63,6 +64,10 @@ def fly(policy, teacher, env, trial_seed: int) -> dict:
                  "student_yaw_rad": student[k].yaw_change_rad, "teacher_yaw_rad": labels[k].yaw_change_rad}
         for h in PROBE_HEADINGS:
             probe[f"student_yaw_rad_at_heading_{h:+.1f}"] = yaw_at_heading(policy, obs, ctx, h)
+        # the same observation over a range of heading errors: the student's smooth answer beside
+        # the teacher's, whose choice of side jumps
+        probe["heading_sweep"] = [[round(float(h), 2), yaw_at_heading(policy, obs, ctx, h),
+                                   yaw_at_heading(teacher, obs, ctx, h)] for h in SWEEP_HEADINGS]
     return {
         "arrived": bool(flight.info["arrived"]),
         "end": flight.end,
@@ -76,7 +81,7 @@ def fly(policy, teacher, env, trial_seed: int) -> dict:
 
 
 def yaw_at_heading(policy, obs: np.ndarray, ctx, heading_err_rad: float) -> float:
-    """The student's yaw change (rad) on `obs` with its heading error replaced, from a fresh
+    """A navigator's yaw change (rad) on `obs` with its heading error replaced, from a fresh
     state (a memoryless student's answer; a recurrent one answers as at an episode's start)."""
     changed = obs.copy()
     changed[HEADING_INDEX] = heading_err_rad
@@ -118,6 +123,13 @@ def main(argv: list[str] | None = None) -> int:
           f"place; flips: changes of their side; at the middle stalled step: heading error (rad), the student's and "
           f"the teacher's yaw change (rad, + left) and the student's with the heading error set to -0.3 and +0.3 "
           f"rad; {time.time() - t0:.0f} s wall")
+    first = next((i for i, t in enumerate(trials) if not t["arrived"] and "heading_sweep" in t), None)
+    if first is not None:
+        sweep = trials[first]["heading_sweep"]
+        print(f"# trial {first}, its middle stalled step with the heading error replaced: yaw change (rad, + left)")
+        print(f"{'heading':>8s} " + " ".join(f"{h:6.2f}" for h, _, _ in sweep))
+        print(f"{'student':>8s} " + " ".join(f"{a:6.3f}" for _, a, _ in sweep))
+        print(f"{'teacher':>8s} " + " ".join(f"{b:6.3f}" for _, _, b in sweep))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"policy": args.policy, "teacher": args.teacher, "scenario": args.scenario,

@@ -60,6 +60,9 @@ def test_a_teacher_never_stalls_against_itself_and_a_held_vehicle_is_a_stall():
     assert held["teacher_yaw_rad"] == -ob.MAX_YAW_STEP_RAD
     assert held["student_yaw_rad_at_heading_-0.3"] == held["student_yaw_rad_at_heading_+0.3"] == 0.0
     assert "probe_step" not in own  # a teacher flying itself never stalls
+    sweep = np.array(held["heading_sweep"])
+    assert np.all(sweep[:, 1] == 0.0)  # the held student, at every heading error
+    assert np.all(sweep[sweep[:, 0] < -0.2, 2] == -ob.MAX_YAW_STEP_RAD)  # the teacher turns right toward the target
 
 
 def test_list_misses_names_how_and_where_the_teacher_missed_beside_a_structure(tmp_path):
