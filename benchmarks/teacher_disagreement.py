@@ -32,7 +32,6 @@ from huauv_stack.learn.env import nav_context  # noqa: E402
 from huauv_stack.learn.evaluation import TRIAL_SEED_STRIDE, fly_trial, load_nav_policy, trial_env  # noqa: E402
 
 STALL_FORWARD_MPS, STALL_VERTICAL_MPS, STALL_YAW_RAD = 0.02, 0.05, 0.05
-HEADING_INDEX = ob.TARGET_DISTANCE_INDEX + 1  # the observation's heading error to the target (rad)
 PROBE_HEADINGS = (-0.3, 0.3)  # heading errors (rad) the student's yaw is probed with at a stall
 SWEEP_HEADINGS = np.linspace(-0.6, 0.6, 13)  # and the sweep printed for the first missed trial
 
@@ -60,7 +59,7 @@ def fly(policy, teacher, env, trial_seed: int) -> dict:
     if stalled:  # the middle stalled step: what the student's yaw answers to there
         k = stalled[len(stalled) // 2]
         obs, ctx = seen[k]
-        probe = {"probe_step": k, "heading_err_rad": float(obs[HEADING_INDEX]),
+        probe = {"probe_step": k, "heading_err_rad": float(obs[ob.HEADING_INDEX]),
                  "student_yaw_rad": student[k].yaw_change_rad, "teacher_yaw_rad": labels[k].yaw_change_rad}
         for h in PROBE_HEADINGS:
             probe[f"student_yaw_rad_at_heading_{h:+.1f}"] = yaw_at_heading(policy, obs, ctx, h)
@@ -84,7 +83,7 @@ def yaw_at_heading(policy, obs: np.ndarray, ctx, heading_err_rad: float) -> floa
     """A navigator's yaw change (rad) on `obs` with its heading error replaced, from a fresh
     state (a memoryless student's answer; a recurrent one answers as at an episode's start)."""
     changed = obs.copy()
-    changed[HEADING_INDEX] = heading_err_rad
+    changed[ob.HEADING_INDEX] = heading_err_rad
     policy.reset()
     return ob.scale_action(policy.act(changed, ctx)).yaw_change_rad
 

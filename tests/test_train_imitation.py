@@ -138,7 +138,8 @@ def test_heading_jitter_adds_a_relabelled_copy_of_every_labelled_state():
     """heading_jitter_rad: each demonstration state comes back once more with its heading error
     moved by at most the jitter, the ranges unchanged, labelled with the demonstrator's own
     answer for the copy; the copies are the same on a second run (resume)."""
-    from huauv_stack.learn.imitation import COPY_EPISODE_OFFSET, HEADING_INDEX
+    from huauv_stack.companion.observation import HEADING_INDEX
+    from huauv_stack.learn.imitation import COPY_EPISODE_OFFSET
 
     imit = ImitationConfig(demonstrator="bba-glide-wide", heading_jitter_rad=0.4)
     runs = []
@@ -167,7 +168,8 @@ def test_a_rotated_copy_is_the_view_after_a_yaw_in_place_in_the_real_env():
     LIDAR beam spacings reads the same ranges on the beams the ring keeps, and the heading error
     falls by the yaw (noise off, true localization)."""
     from controllers.beams import beam_angles_rad
-    from huauv_stack.learn.imitation import HEADING_INDEX, rotated
+    from huauv_stack.companion.observation import HEADING_INDEX
+    from huauv_stack.learn.imitation import rotated
 
     env = NavEnv(scenario="env1", task="air-water", mode="eval", sensor_noise=False, localization="truth")
     where = {"start": (1.0, -1.0, 2.5), "target": (3.6, -2.4, -1.0)}  # beside env1's column, in air

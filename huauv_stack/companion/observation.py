@@ -42,6 +42,7 @@ def target_values(position_m, yaw_rad: float, target_m) -> np.ndarray:
 
 
 TARGET_DISTANCE_INDEX = N_RANGES + ACT_DIM  # where the 3-D distance to the target sits
+HEADING_INDEX = TARGET_DISTANCE_INDEX + 1  # where the heading error to the target sits (rad)
 
 
 def target_distance_m(obs) -> float:

@@ -69,7 +69,7 @@ def end_reason(info: dict, truncated: bool, last_cmd: obs_mod.VelocityCommand, n
     return f"{cause} ({info.get('range_sensor') or '?'}), {manoeuvre}{unseen}"
 
 
-@dataclass
+@dataclass(frozen=True)
 class Flight:
     """One trial as the env flew it, before any row's bookkeeping."""
 

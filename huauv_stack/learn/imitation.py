@@ -103,7 +103,6 @@ def noisy(action: np.ndarray, std: float, rng: np.random.Generator) -> np.ndarra
 
 COPY_EPISODE_OFFSET = 1 << 40  # episode ids of relabelled copies: the source episode's id + this
 COPY_STREAM = 11  # last word of the copies' RNG seed
-HEADING_INDEX = ob.TARGET_DISTANCE_INDEX + 1  # the observation's heading error to the target (rad)
 
 
 def relabelled_copies(demonstrator: BBA, states: list[tuple[np.ndarray, NavContext]], imit: ImitationConfig,
@@ -127,7 +126,7 @@ def relabelled_copies(demonstrator: BBA, states: list[tuple[np.ndarray, NavConte
         if imit.heading_jitter_rad > 0.0:
             moved = np.array(obs, np.float32, copy=True)
             j = imit.heading_jitter_rad
-            moved[HEADING_INDEX] = math.remainder(float(moved[HEADING_INDEX]) + rng.uniform(-j, j), 2 * math.pi)
+            moved[ob.HEADING_INDEX] = math.remainder(float(moved[ob.HEADING_INDEX]) + rng.uniform(-j, j), 2 * math.pi)
             demonstrator.reset()
             out.append((moved, demonstrator.act(moved, ctx)))
         if imit.rotation_beams > 0:
@@ -149,5 +148,5 @@ def rotated(obs: np.ndarray, sensor: str, beams: int) -> np.ndarray:
     r = np.asarray(obs[: ob.N_RANGES], np.float32)
     idx = np.clip(np.arange(ob.N_RANGES) + beams, 0, ob.N_RANGES - 1)
     out[: ob.N_RANGES] = r[idx]
-    out[HEADING_INDEX] = math.remainder(float(obs[HEADING_INDEX]) - beams * spacing, 2 * math.pi)
+    out[ob.HEADING_INDEX] = math.remainder(float(obs[ob.HEADING_INDEX]) - beams * spacing, 2 * math.pi)
     return out
