@@ -39,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from controllers.beams import beam_angles_rad
+from controllers.rotation import wrap_pi
 from huauv_stack.companion import observation as ob
 from huauv_stack.companion.bba import BBA, BBA_VARIANTS, NavContext, make_bba
 from huauv_stack.learn.agents.common import BC_NORMS, require_at_least
@@ -88,6 +89,11 @@ class ImitationConfig:
         """Whether the run keeps a labelled buffer (anything but plain demonstrations)."""
         return self.bc_steps > 0 or self.bc_steps_per_episode > 0 or self.bc_weight > 0.0 or self.dagger
 
+    @property
+    def copies(self) -> bool:
+        """Whether labelled states get relabelled copies (`relabelled_copies`)."""
+        return self.heading_jitter_rad > 0.0 or self.rotation_beams > 0
+
 
 def make_demonstrator(name: str) -> BBA:
     if name not in DEMONSTRATORS:
@@ -126,7 +132,7 @@ def relabelled_copies(demonstrator: BBA, states: list[tuple[np.ndarray, NavConte
         if imit.heading_jitter_rad > 0.0:
             moved = np.array(obs, np.float32, copy=True)
             j = imit.heading_jitter_rad
-            moved[ob.HEADING_INDEX] = math.remainder(float(moved[ob.HEADING_INDEX]) + rng.uniform(-j, j), 2 * math.pi)
+            moved[ob.HEADING_INDEX] = wrap_pi(float(moved[ob.HEADING_INDEX]) + rng.uniform(-j, j))
             demonstrator.reset()
             out.append((moved, demonstrator.act(moved, ctx)))
         if imit.rotation_beams > 0:
@@ -148,5 +154,5 @@ def rotated(obs: np.ndarray, sensor: str, beams: int) -> np.ndarray:
     r = np.asarray(obs[: ob.N_RANGES], np.float32)
     idx = np.clip(np.arange(ob.N_RANGES) + beams, 0, ob.N_RANGES - 1)
     out[: ob.N_RANGES] = r[idx]
-    out[ob.HEADING_INDEX] = math.remainder(float(obs[ob.HEADING_INDEX]) - beams * spacing, 2 * math.pi)
+    out[ob.HEADING_INDEX] = wrap_pi(float(obs[ob.HEADING_INDEX]) - beams * spacing)
     return out

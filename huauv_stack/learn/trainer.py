@@ -128,7 +128,8 @@ def prefill_with_demonstrations(env, buffer: ReplayBuffer, episodes: int, seed: 
             buffer.add(obs, action, reward, next_obs, terminated, ep, t)
             if labelled is not None:
                 labelled.add(obs, label, reward, next_obs, terminated, ep, t)
-                states.append((obs, ctx))
+                if imitation.copies:
+                    states.append((obs, ctx))
             obs, t = next_obs, t + 1
         add_relabelled_copies(labelled, imitation, states, seed, ep)
         steps += t
@@ -140,7 +141,7 @@ def add_relabelled_copies(labelled: ReplayBuffer | None, imit: ImitationConfig, 
     """After an episode: its labelled states' relabelled copies (imitation.relabelled_copies), as
     one run of consecutive steps of their own episode id, so that the episode's own windows stay
     whole."""
-    if labelled is None or (imit.heading_jitter_rad <= 0.0 and imit.rotation_beams <= 0) or not states:
+    if labelled is None or not imit.copies or not states:
         return
     copies = relabelled_copies(make_demonstrator(imit.demonstrator), states, imit, seed, episode)
     for t, (obs, label) in enumerate(copies):
@@ -349,7 +350,8 @@ def train(
                 buffer.add(obs, action, reward, next_obs, terminated, episode, t)
                 if label is not None:
                     labelled.add(obs, label, reward, next_obs, terminated, episode, t)
-                    states.append((obs, ctx))
+                    if imit.copies:
+                        states.append((obs, ctx))
                 if "goals_reached" in info:
                     goals = int(info["goals_reached"])
                 elif info.get("is_success") or info.get("arrived"):
