@@ -200,3 +200,61 @@ def test_variant_specs_are_registry_names_or_field_changes():
         variant_params("bba-glide-late@glide=1")  # not a number field
     with pytest.raises(ValueError, match="'x' is not a number"):
         variant_params("bba-glide-late@follow_m=x")
+
+
+_GAP_SCENARIO = """
+name = "gap"
+[tank]
+size_xy = [10.0, 10.0]
+floor_z = -1.5
+top_z = 4.5
+water_z = 0.0
+[[obstacle]]
+kind = "box"
+center = [-2.875, 0.0, 1.5]
+size = [4.25, 0.2, 6.0]
+yaw_deg = 0.0
+[[obstacle]]
+kind = "box"
+center = [2.875, 0.0, 1.5]
+size = [4.25, 0.2, 6.0]
+yaw_deg = 0.0
+[task.air-water]
+start = [0.6, 3.0, 1.5]
+target = [-0.4, -3.0, -0.6]
+[task.water-air]
+start = [-0.4, -3.0, -0.6]
+target = [0.6, 3.0, 1.5]
+"""
+
+
+@pytest.mark.parametrize("task", ["air-water", "water-air"])
+def test_glide_squeeze_passes_a_gap_narrower_than_the_wide_corridor(tmp_path, task):
+    """A wall across the tank, floor to top, with a 1.45 m gap: bba-glide-wide's
+    corridor (2 x 0.75 m) does not fit, and it turns back and forth in front of the gap until the
+    step limit; bba-glide-squeeze, the same BBA that also takes directions free in a 2 x 0.65 m
+    corridor, goes through and arrives, every range staying above the 0.5 m collision range."""
+    from dataclasses import replace
+
+    from huauv_stack.companion.bba import BBA_VARIANTS
+    from huauv_stack.learn.evaluation import run_trial
+
+    assert BBA_VARIANTS["bba-glide-squeeze"] == replace(BBA_VARIANTS["bba-glide-wide"], squeeze_half_m=0.65)
+    path = tmp_path / "gap.toml"
+    path.write_text(_GAP_SCENARIO)
+    wide = run_trial("bba-glide-wide", str(path), task, 0, "ekf")
+    assert not wide.success and wide.end == "time-out", wide.end
+    _, info, closest_m = _fly("bba-glide-squeeze", str(path), task, 0)
+    assert info["arrived"], info
+    assert closest_m > 0.55, closest_m
+
+
+def test_glide_squeeze_keeps_the_wide_margin_where_the_wide_corridor_fits():
+    """Where a 2 x 0.75 m corridor is free, the squeeze's narrower directions cost 0.5 rad more and
+    are not taken: in env2's water-air task it passes the walls as far off as bba-glide-wide."""
+    from huauv_stack.companion.supervisor import SupervisorParams
+
+    floor_m = SupervisorParams().collision_floor_m
+    for seed in range(2):
+        _, info, closest_m = _fly("bba-glide-squeeze", "env2", "water-air", seed)
+        assert info["arrived"] and closest_m > floor_m + 0.05, (seed, closest_m)

@@ -76,6 +76,12 @@ class BbaParams:
     # right, in rad of deviation, so that near-ties go to the right (a probe against td3-lstm's
     # hover in env2; docs/agents.md, "Why td3-lstm hovers in front of env2's half wall")
     turn_bias_rad: float = 0.0
+    # glide only: directions free only in a corridor of this narrower half width are candidates
+    # too, at squeeze_cost_rad more cost. A teacher that keeps a wide margin cannot pass a gap
+    # narrower than its corridor and turns back from it, or in place until the step limit
+    # (docs/navigation.md, "Narrow gaps"); 0: off
+    squeeze_half_m: float = 0.0
+    squeeze_cost_rad: float = 0.5
 
 
 class BBA:
@@ -167,11 +173,17 @@ class BBA:
             free = np.array([_corridor_clear(r, ang, c, p.follow_m + 0.3, p.corridor_half_m) for c in cands])
             dev = np.array([wrap_pi(c - heading_err) for c in cands])
             if p.glide:  # memoryless: the free direction that costs least to reach and deviates least
+                cost = np.abs(dev) + p.turn_cost * np.abs(cands) + p.turn_bias_rad * (cands > 0.0)
+                half = np.full(cands.shape, p.corridor_half_m)
+                if 0.0 < p.squeeze_half_m < p.corridor_half_m:
+                    narrow = ~free & np.array([_corridor_clear(r, ang, c, p.follow_m + 0.3, p.squeeze_half_m)
+                                               for c in cands])
+                    cost, free = cost + p.squeeze_cost_rad * narrow, free | narrow
+                    half[narrow] = p.squeeze_half_m
                 if not free.any():
                     return 0.0, ob.MAX_YAW_STEP_RAD * (1.0 if heading_err >= 0.0 else -1.0)
-                cost = np.abs(dev) + p.turn_cost * np.abs(cands) + p.turn_bias_rad * (cands > 0.0)
-                direction = float(cands[free][np.argmin(cost[free])])
-                return self._speed_and_yaw(r, ang, direction)
+                best = int(np.flatnonzero(free)[np.argmin(cost[free])])
+                return self._speed_and_yaw(r, ang, float(cands[best]), float(half[best]))
             if self.following == 0 and free.any():
                 self.following = 1 if dev[free][np.argmin(np.abs(dev[free]))] > 0 else -1
             side_ok = free & ((dev * self.following) >= 0)
@@ -180,21 +192,23 @@ class BBA:
             else:  # nothing free on our side within the field of view: turn that way in place
                 return 0.0, ob.MAX_YAW_STEP_RAD * (self.following or 1)
         if p.glide:
-            return self._speed_and_yaw(r, ang, direction)
+            return self._speed_and_yaw(r, ang, direction, p.corridor_half_m)
         yaw = float(np.clip(p.yaw_gain * direction, -ob.MAX_YAW_STEP_RAD, ob.MAX_YAW_STEP_RAD))
         ahead_clear = _corridor_clear(r, ang, 0.0, p.follow_m, p.corridor_half_m)
         aligned = abs(direction) < math.radians(p.align_deg)
         return (ob.MAX_FORWARD_MPS if aligned and ahead_clear else 0.0), yaw
 
-    def _speed_and_yaw(self, r: np.ndarray, ang: np.ndarray, direction: float) -> tuple[float, float]:
+    def _speed_and_yaw(self, r: np.ndarray, ang: np.ndarray, direction: float,
+                       half_width_m: float) -> tuple[float, float]:
         """bba-glide's forward speed, a smooth function of the alignment with `direction` and of
-        the free length ahead (the BBA's stop/go without the steps), and its yaw change."""
+        the free length ahead in the corridor of 2 `half_width_m` (the BBA's stop/go without the
+        steps), and its yaw change."""
         p = self.p
         yaw = float(np.clip(p.yaw_gain * direction, -ob.MAX_YAW_STEP_RAD, ob.MAX_YAW_STEP_RAD))
         # full speed within align_deg - 10 deg of the wanted direction, none beyond align_deg + 10
         align = float(np.clip((math.radians(p.align_deg + 10.0) - abs(direction)) / math.radians(20.0), 0.0, 1.0))
         # full speed with follow_m + 0.3 m free ahead, none with follow_m - 0.3 m
-        free = _free_length(r, ang, 0.0, p.corridor_half_m)
+        free = _free_length(r, ang, 0.0, half_width_m)
         room = float(np.clip((free - p.follow_m + 0.3) / 0.6, 0.0, 1.0))
         return ob.MAX_FORWARD_MPS * align * room, yaw
 
@@ -216,6 +230,13 @@ BBA_VARIANTS: dict[str, BbaParams] = {
     # 0.15, 209 and 31.34 at 0.3, 208 and 40.14 at 0.6; benchmarks/bba_descent_sweep.py --base
     # bba-glide-wide --param turn_bias_rad --trials-per-scenario 3)
     "bba-glide-right": BbaParams(glide=True, descend_within_m=2.0, corridor_half_m=0.75, turn_bias_rad=0.15),
+    # a probe (session 18): bba-glide-wide that also takes directions free only in bba-glide-late's
+    # 0.65 m corridor, at 0.5 rad more cost, so that it passes gaps of 1.3-1.5 m instead of turning
+    # back or in place until the step limit. Validation (3 trials a scenario, of 240): 210 for
+    # bba-glide-wide; 214 with squeeze_cost_rad 0.25, 1 and 7 (7: narrow only where nothing is free
+    # wide), 216 with 0.5; env1 A-W 28.7-29.4 s against 29.06 (benchmarks/bba_descent_sweep.py
+    # --base bba-glide-squeeze --param squeeze_cost_rad --values 0.25,0.5,1,7 --trials-per-scenario 3)
+    "bba-glide-squeeze": BbaParams(glide=True, descend_within_m=2.0, corridor_half_m=0.75, squeeze_half_m=0.65),
 }
 # Teachers measured by a probe recipe (benchmarks/recipes/probe_*.toml) and not adopted, kept
 # so that the probe's command runs again; not Table I rows. bba-glide-near follows contours
@@ -224,7 +245,7 @@ BBA_VARIANTS: dict[str, BbaParams] = {
 # bba-glide-right (session 16) is level with bba-glide-wide on validation, and its students
 # scored lower (td3-lstm 218.0 of 260 over three seeds against 221.0; docs/agents.md, "Why
 # td3-lstm hovers in front of env2's half wall").
-PROBE_VARIANTS = ("bba-glide-near", "bba-glide-right")
+PROBE_VARIANTS = ("bba-glide-near", "bba-glide-right", "bba-glide-squeeze")
 
 
 VARIANT_SPEC = "a BBA_VARIANTS name or BASE@FIELD=VALUE[;FIELD=VALUE]"  # what variant_params reads
