@@ -79,7 +79,7 @@ class BbaParams:
     # glide only: directions free only in a corridor of this narrower half width are candidates
     # too, at squeeze_cost_rad more cost. A teacher that keeps a wide margin cannot pass a gap
     # narrower than its corridor and turns back from it, or in place until the step limit
-    # (docs/navigation.md, "Narrow gaps"); 0: off
+    # (docs/navigation.md, "bba-glide-squeeze"); 0: off
     squeeze_half_m: float = 0.0
     squeeze_cost_rad: float = 0.5
 
