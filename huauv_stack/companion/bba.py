@@ -244,7 +244,9 @@ BBA_VARIANTS: dict[str, BbaParams] = {
 # bba-glide-late's 211/240, but its students scored lower (docs/agents.md, "A nearer teacher").
 # bba-glide-right (session 16) is level with bba-glide-wide on validation, and its students
 # scored lower (td3-lstm 218.0 of 260 over three seeds against 221.0; docs/agents.md, "Why
-# td3-lstm hovers in front of env2's half wall").
+# td3-lstm hovers in front of env2's half wall"). bba-glide-squeeze (session 18) scores 216/240
+# against bba-glide-wide's 210; its td3-lstm students scored lower (215.7 of 260 against 221.0),
+# its sac-lstm students higher (222.0 against 216.7; docs/agents.md, "A teacher for narrow gaps").
 PROBE_VARIANTS = ("bba-glide-near", "bba-glide-right", "bba-glide-squeeze")
 
 
