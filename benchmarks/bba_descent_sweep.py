@@ -8,6 +8,7 @@ bba-glide-late's 2 m by. inf is bba-glide itself (the descent begins at once).
 
 Any other field of BbaParams can be swept the same way from any variant, e.g.
     .venv/bin/python benchmarks/bba_descent_sweep.py --base bba-glide-late --param above_target_m --values 1.3,1,0.7
+and other fields held at a value with --set FIELD=VALUE (repeatable).
 
 Each value is flown as a BBA variant added to the registry (BBA_VARIANTS) for this process,
 through the same evaluation code as `huauv eval --suite validation`. The test suite is never
@@ -37,6 +38,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="validation trials per scenario and task (default 1)")
     ap.add_argument("--climb-first-m", type=float, default=None,
                     help="climb_first_m for every value (default: bba-glide's)")
+    ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                    help="another number field of BbaParams held at VALUE for every value (repeatable)")
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
@@ -51,28 +54,31 @@ def main(argv: list[str] | None = None) -> int:
     from huauv_stack.learn.evaluation import run_row, run_suite, write_suite_scenarios
 
     climb = f"climb_first_m={args.climb_first_m!r};" if args.climb_first_m is not None else ""
+    climb += "".join(f"{change};" for change in args.set)  # held fields, as climb_first_m
     try:  # the base variant and the field, checked as every value will be
         base = variant_params(f"{args.base}@{climb}")
         variant_params(f"{args.base}@{climb}{args.param}=1")
     except ValueError as err:
-        ap.error(f"--base/--param/--climb-first-m: {err}")
+        ap.error(f"--base/--param/--climb-first-m/--set: {err}")
     files = write_suite_scenarios("validation", ROOT / "out" / "suites" / "validation")
     rows, t0 = [], time.time()
     for v in values:
-        name = f"{args.base}@{args.param}={v:g}"
+        name = f"{args.base}@{climb}{args.param}={v:g}"
         BBA_VARIANTS[name] = variant_params(f"{args.base}@{climb}{args.param}={v!r}")
         suite = run_suite(name, "validation", files, trials_per_scenario=args.trials_per_scenario,
                           localization="ekf", workers=args.workers, progress=False)
         env1 = run_row(name, "env1", "air-water", trials=args.env1_trials, seed=0, localization="ekf",
                        workers=args.workers, progress=False)[0]
         time_s = (env1["t_air_mean"] + env1["t_water_mean"]) if env1["successes"] else math.nan
-        rows.append({"base": args.base, args.param: v, "climb_first_m": base.climb_first_m,
+        rows.append({"base": args.base, "set": args.set, args.param: v, "climb_first_m": base.climb_first_m,
                      "validation_successes": suite["successes"], "validation_trials": suite["trials"],
                      "validation_misses": suite["misses"], "env1_aw_successes": env1["successes"],
                      "env1_aw_trials": env1["trials"], "env1_aw_time_s": round(time_s, 2)})
         print(f"# {name}: validation {suite['successes']}/{suite['trials']}, env1 A-W "
               f"{env1['successes']}/{env1['trials']} in {time_s:.2f} s", file=sys.stderr, flush=True)
-    print(f"{args.base}, climb_first_m {base.climb_first_m:g}; EKF, evaluation seed 0; {time.time() - t0:.0f} s\n")
+    held = "".join(f", {change}" for change in args.set)
+    print(f"{args.base}, climb_first_m {base.climb_first_m:g}{held}; EKF, evaluation seed 0; "
+          f"{time.time() - t0:.0f} s\n")
     print(f"| {args.param} | validation | env1 A-W | env1 A-W time (s) |")
     print("| --- | --- | --- | --- |")
     for r in rows:

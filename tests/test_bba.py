@@ -258,3 +258,19 @@ def test_glide_squeeze_keeps_the_wide_margin_where_the_wide_corridor_fits():
     for seed in range(2):
         _, info, closest_m = _fly("bba-glide-squeeze", "env2", "water-air", seed)
         assert info["arrived"] and closest_m > floor_m + 0.05, (seed, closest_m)
+
+
+def test_the_sweep_names_a_bad_held_field_before_it_flies(capsys):
+    """benchmarks/bba_descent_sweep.py --set holds other BbaParams fields for every value; a field
+    that is not a number field of BbaParams is a one-line error before any trial is flown."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "bba_descent_sweep.py"
+    spec = importlib.util.spec_from_file_location("bba_descent_sweep", path)
+    sweep = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(sweep)
+    with pytest.raises(SystemExit):
+        sweep.main(["--base", "bba-glide-wide", "--set", "squeeze_cost=7", "--param", "squeeze_half_m",
+                    "--values", "0.65"])
+    assert "'squeeze_cost=7' is not FIELD=VALUE of a number field" in capsys.readouterr().err
