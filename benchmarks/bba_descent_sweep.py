@@ -53,18 +53,18 @@ def main(argv: list[str] | None = None) -> int:
     from huauv_stack.companion.bba import BBA_VARIANTS, variant_params
     from huauv_stack.learn.evaluation import run_row, run_suite, write_suite_scenarios
 
-    climb = f"climb_first_m={args.climb_first_m!r};" if args.climb_first_m is not None else ""
-    climb += "".join(f"{change};" for change in args.set)  # held fields, as climb_first_m
+    held = f"climb_first_m={args.climb_first_m!r};" if args.climb_first_m is not None else ""
+    held += "".join(f"{change};" for change in args.set)  # the fields every value keeps
     try:  # the base variant and the field, checked as every value will be
-        base = variant_params(f"{args.base}@{climb}")
-        variant_params(f"{args.base}@{climb}{args.param}=1")
+        base = variant_params(f"{args.base}@{held}")
+        variant_params(f"{args.base}@{held}{args.param}=1")
     except ValueError as err:
         ap.error(f"--base/--param/--climb-first-m/--set: {err}")
     files = write_suite_scenarios("validation", ROOT / "out" / "suites" / "validation")
     rows, t0 = [], time.time()
     for v in values:
-        name = f"{args.base}@{climb}{args.param}={v:g}"
-        BBA_VARIANTS[name] = variant_params(f"{args.base}@{climb}{args.param}={v!r}")
+        name = f"{args.base}@{held}{args.param}={v:g}"
+        BBA_VARIANTS[name] = variant_params(f"{args.base}@{held}{args.param}={v!r}")
         suite = run_suite(name, "validation", files, trials_per_scenario=args.trials_per_scenario,
                           localization="ekf", workers=args.workers, progress=False)
         env1 = run_row(name, "env1", "air-water", trials=args.env1_trials, seed=0, localization="ekf",
@@ -76,8 +76,8 @@ def main(argv: list[str] | None = None) -> int:
                      "env1_aw_trials": env1["trials"], "env1_aw_time_s": round(time_s, 2)})
         print(f"# {name}: validation {suite['successes']}/{suite['trials']}, env1 A-W "
               f"{env1['successes']}/{env1['trials']} in {time_s:.2f} s", file=sys.stderr, flush=True)
-    held = "".join(f", {change}" for change in args.set)
-    print(f"{args.base}, climb_first_m {base.climb_first_m:g}{held}; EKF, evaluation seed 0; "
+    held_note = "".join(f", {change}" for change in args.set)
+    print(f"{args.base}, climb_first_m {base.climb_first_m:g}{held_note}; EKF, evaluation seed 0; "
           f"{time.time() - t0:.0f} s\n")
     print(f"| {args.param} | validation | env1 A-W | env1 A-W time (s) |")
     print("| --- | --- | --- | --- |")

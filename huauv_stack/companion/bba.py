@@ -176,8 +176,9 @@ class BBA:
                 cost = np.abs(dev) + p.turn_cost * np.abs(cands) + p.turn_bias_rad * (cands > 0.0)
                 half = np.full(cands.shape, p.corridor_half_m)
                 if 0.0 < p.squeeze_half_m < p.corridor_half_m:
-                    narrow = ~free & np.array([_corridor_clear(r, ang, c, p.follow_m + 0.3, p.squeeze_half_m)
-                                               for c in cands])
+                    narrow = ~free  # only the directions the wide corridor rules out are looked at again
+                    narrow[narrow] = [_corridor_clear(r, ang, c, p.follow_m + 0.3, p.squeeze_half_m)
+                                      for c in cands[narrow]]
                     cost, free = cost + p.squeeze_cost_rad * narrow, free | narrow
                     half[narrow] = p.squeeze_half_m
                 if not free.any():
