@@ -238,6 +238,13 @@ BBA_VARIANTS: dict[str, BbaParams] = {
     # wide), 216 with 0.5; env1 A-W 28.7-29.4 s against 29.06 (benchmarks/bba_descent_sweep.py
     # --base bba-glide-squeeze --param squeeze_cost_rad --values 0.25,0.5,1,7 --trials-per-scenario 3)
     "bba-glide-squeeze": BbaParams(glide=True, descend_within_m=2.0, corridor_half_m=0.75, squeeze_half_m=0.65),
+    # a probe (session 19): bba-glide-squeeze keeping 0.85 m off where it can, so that its
+    # students, who copy a teacher's margin less a few cm, keep the wide teacher's margin while
+    # the squeeze still takes gaps of 1.3-1.7 m. Validation (3 trials a scenario, of 240): 215 at
+    # 0.8, 216 at 0.85, as bba-glide-squeeze's 216 at 0.75; env1 A-W 30.12 and 30.78 s against
+    # 29.40 (benchmarks/bba_descent_sweep.py --base bba-glide-squeeze --param corridor_half_m
+    # --values 0.8,0.85 --trials-per-scenario 3)
+    "bba-glide-roomy": BbaParams(glide=True, descend_within_m=2.0, corridor_half_m=0.85, squeeze_half_m=0.65),
 }
 # Teachers measured by a probe recipe (benchmarks/recipes/probe_*.toml) and not adopted, kept
 # so that the probe's command runs again; not Table I rows. bba-glide-near follows contours
@@ -248,7 +255,7 @@ BBA_VARIANTS: dict[str, BbaParams] = {
 # td3-lstm hovers in front of env2's half wall"). bba-glide-squeeze (session 18) scores 216/240
 # against bba-glide-wide's 210; its td3-lstm students scored lower (215.7 of 260 against 221.0),
 # its sac-lstm students higher (222.0 against 216.7; docs/agents.md, "A teacher for narrow gaps").
-PROBE_VARIANTS = ("bba-glide-near", "bba-glide-right", "bba-glide-squeeze")
+PROBE_VARIANTS = ("bba-glide-near", "bba-glide-right", "bba-glide-squeeze", "bba-glide-roomy")
 
 
 VARIANT_SPEC = "a BBA_VARIANTS name or BASE@FIELD=VALUE[;FIELD=VALUE]"  # what variant_params reads
