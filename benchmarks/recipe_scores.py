@@ -1,0 +1,96 @@
+"""Compare training recipes by their seeds' selection scores, summed over evaluation seeds.
+
+    .venv/bin/python benchmarks/recipe_scores.py \\
+        --recipe bundled=benchmarks/wide_teacher_probe/selection_3trials_td3-lstm.json,S2.json \\
+        --recipe roomy=benchmarks/roomy_probe/selection_td3-lstm_seed1.json,R2.json --baseline bundled
+
+Each JSON is what `benchmarks/select_checkpoint.py --json` wrote for one evaluation seed (one
+snapshot per training run: select with `--last 1`). A run's score is the sum of its
+`successes` over the recipe's JSONs, and every JSON of a recipe must hold the same runs at
+different evaluation seeds. The table gives each run's score at each evaluation seed and in
+sum, the recipe's mean and sample standard deviation over its runs, and, with --baseline, each
+recipe's mean less the baseline's: the probes' rule (docs/agents.md) adopts a recipe whose mean
+is at least the baseline's. Why sum evaluation seeds: one teacher's validation figure moves by 8
+of 240 with the evaluation seed alone, as much as the differences the rules turned on.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+from pathlib import Path
+
+
+def read_selection(path: Path) -> tuple[int, dict[str, int]]:
+    """(evaluation seed, {run folder: successes}) of one select_checkpoint --json file."""
+    try:
+        data = json.loads(path.read_text())
+        seed, results = data["seed"], data["results"]
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise SystemExit(f"{path}: not a select_checkpoint.py --json file ({e})") from None
+    scores: dict[str, int] = {}
+    for r in results:
+        if r["run"] in scores:
+            raise SystemExit(f"{path}: more than one snapshot of {r['run']}; select with --last 1")
+        scores[r["run"]] = int(r["successes"])
+    return int(seed), scores
+
+
+def recipe_table(files: list[Path]) -> tuple[list[int], dict[str, list[int]]]:
+    """The evaluation seeds of a recipe's files and, per run, its score at each of them."""
+    seeds, per_seed = [], []
+    for f in files:
+        seed, scores = read_selection(f)
+        if seed in seeds:
+            raise SystemExit(f"{f}: evaluation seed {seed} twice in one recipe")
+        if per_seed and scores.keys() != per_seed[0].keys():
+            raise SystemExit(f"{f}: runs {sorted(scores)} differ from {files[0]}'s {sorted(per_seed[0])}")
+        seeds.append(seed)
+        per_seed.append(scores)
+    return seeds, {run: [s[run] for s in per_seed] for run in per_seed[0]}
+
+
+def parse_recipe(spec: str) -> tuple[str, list[Path]]:
+    name, sep, paths = spec.partition("=")
+    if not sep or not name or not paths:
+        raise argparse.ArgumentTypeError(f"{spec!r} is not NAME=JSON[,JSON...]")
+    return name, [Path(p) for p in paths.split(",")]
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--recipe", type=parse_recipe, action="append", required=True, metavar="NAME=JSON[,JSON...]",
+                    help="a recipe and its selection JSONs, one per evaluation seed (repeatable)")
+    ap.add_argument("--baseline", help="the recipe NAME the others are compared with")
+    args = ap.parse_args(argv)
+    recipes = dict(args.recipe)
+    if args.baseline is not None and args.baseline not in recipes:
+        ap.error(f"--baseline {args.baseline!r} is none of the recipes ({', '.join(recipes)})")
+    tables = {name: recipe_table(files) for name, files in recipes.items()}
+    seed_sets = {tuple(sorted(seeds)) for seeds, _ in tables.values()}
+    if len(seed_sets) > 1:
+        ap.error(f"the recipes are scored at different evaluation seeds: {sorted(seed_sets)}")
+    means = {}
+    print(f"{'recipe':12s} {'run':56s} {'by evaluation seed':>20s} {'sum':>5s}")
+    for name, (seeds, runs) in tables.items():
+        for run, scores in runs.items():
+            by_seed = " ".join(f"{s}:{v}" for s, v in zip(seeds, scores, strict=True))
+            print(f"{name:12s} {run:56s} {by_seed:>20s} {sum(scores):5d}")
+        sums = [sum(v) for v in runs.values()]
+        means[name] = statistics.fmean(sums)
+        sd = statistics.stdev(sums) if len(sums) > 1 else float("nan")
+        label = f"mean +- sd over {len(sums)} runs"
+        print(f"{name:12s} {label:56s} {'':>20s} {means[name]:5.1f} +- {sd:.1f}")
+    if args.baseline is not None:
+        base = means[args.baseline]
+        for name, mean in means.items():
+            if name != args.baseline:
+                verdict = "at least the baseline" if mean >= base else "below the baseline"
+                print(f"{name}: mean {mean:.1f} against {args.baseline}'s {base:.1f} ({mean - base:+.1f}): {verdict}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
