@@ -247,6 +247,11 @@ def test_glide_squeeze_passes_a_gap_narrower_than_the_wide_corridor(tmp_path, ta
     _, info, closest_m = _fly("bba-glide-squeeze", str(path), task, 0)
     assert info["arrived"], info
     assert closest_m > 0.55, closest_m
+    # the trial's closest range, as the evaluation records it: through the gap the nearer edge is
+    # at most its half width (0.725 m) away; the wide BBA, which never enters, stays further off
+    squeeze = run_trial("bba-glide-squeeze", str(path), task, 0, "ekf")
+    assert squeeze.success and 0.6 < squeeze.closest_range_m < 0.725 < wide.closest_range_m + 0.01, (
+        squeeze.closest_range_m, wide.closest_range_m)
 
 
 def test_glide_squeeze_keeps_the_wide_margin_where_the_wide_corridor_fits():

@@ -15,6 +15,7 @@ FIELDS = {
     "t_air_std", "t_water_mean", "t_water_std", "localization", "seed",
     "commit", "commit_modified", "policy_sha256", "scenario_sha256",  # what made the row (issue 15)
     "misses",  # the missed trials by end reason (docs/design.md, "Evaluation row JSON")
+    "closest_range_median_m", "near_pass_arrivals",  # the margin the trials kept (session 19)
 }
 
 
@@ -24,6 +25,8 @@ def test_eval_row_json_fields_and_parallel_parity():
     assert row["trials"] == 3 and row["successes"] + row["collisions"] + row["timeouts"] == 3
     assert row["successes"] == 3
     assert 20.0 < row["t_air_mean"] < 60.0
+    # the paper's BBA arrives without a collision, so no trial came inside the 0.5 m collision range
+    assert 0.5 < row["closest_range_median_m"] < 10.0 and 0 <= row["near_pass_arrivals"] <= 3
     row2, _ = run_row("bba", "env1", "air-water", trials=3, seed=0, workers=2, progress=False)
     assert row2 == row  # per-trial seeds, so processes change nothing
 

@@ -25,6 +25,11 @@ def test_suite_slice_rows_are_the_single_rows(tmp_path):
     assert sum(res["misses"].values()) == 4 - res["successes"]
     assert all(sum(r["misses"].values()) == r["trials"] - r["successes"] for r in res["rows"])
     assert sum(v["trials"] for v in res["by_task"].values()) == 4
+    # the margin kept: arrivals closer than the supervisor's floor add up, and the suite's median
+    # of the trials' closest ranges lies among the rows' (one trial a row: their own closest range)
+    assert res["near_pass_arrivals"] == sum(r["near_pass_arrivals"] for r in res["rows"])
+    medians = [r["closest_range_median_m"] for r in res["rows"]]
+    assert min(medians) <= res["closest_range_median_m"] <= max(medians) and min(medians) > 0.0
     for r in res["rows"]:  # each row is the row `huauv eval --scenario FILE --task T --trials 1` gives
         single, _ = run_row("bba", r["scenario"], r["task"], trials=1, seed=0, progress=False)
         assert {k: r[k] for k in single if k != "commit_modified"} == {
@@ -49,6 +54,7 @@ def test_cli_suite_json_breakdown_and_plot(tmp_path):
     assert 0 <= d["successes"] <= d["trials"] and len(d["rows"]) == 4
     assert [b["policy"] for b in d["beside"]] == ["bba"]  # --policy first, duplicates dropped
     assert "proc900000" in r.stdout and "proc900001" in r.stdout and "TOTAL" in r.stdout
+    assert f"{d['closest_range_median_m']:.2f} m" in r.stdout  # the margin line under the totals
     assert f"{d['successes']}/4" in r.stdout
     assert png.stat().st_size > 10_000
     only = subprocess.run(

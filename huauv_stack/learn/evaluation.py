@@ -30,6 +30,7 @@ from huauv_stack.companion.loader import (  # noqa: F401  (BBA_SPECS, BUNDLED_DI
     load_nav_policy,
 )
 from huauv_stack.companion.policy import POLICY_FILE
+from huauv_stack.companion.supervisor import SupervisorParams
 from huauv_stack.errors import UserError
 
 TRIAL_SEED_STRIDE = 100_003  # trial i of a row with seed s runs reset(seed = s * stride + i)
@@ -47,6 +48,7 @@ class TrialResult:
     end: str = ""  # why the trial ended (end_reason): "arrived", "time-out" or the collision's kind
     policy_steps: int | None = None  # supervised: the steps the learned policy flew (the BBA the rest)
     handovers: int | None = None  # supervised: switches policy -> bba
+    closest_range_m: float = float("nan")  # the closest of the observed ranges over the trial, reset's included
 
 
 def end_reason(info: dict, truncated: bool, last_cmd: obs_mod.VelocityCommand, nearest_before_m: float) -> str:
@@ -78,6 +80,7 @@ class Flight:
     last_action: np.ndarray  # policy units
     last_obs: np.ndarray  # the observation the last action was chosen on
     trajectory_m: list  # positions (world ENU), reset's first
+    closest_range_m: float  # the closest of the 20 observed ranges over every observation, reset's included
 
     @property
     def end(self) -> str:
@@ -90,13 +93,15 @@ def fly_trial(env, act: Callable[[np.ndarray, dict], np.ndarray], trial_seed: in
     (the caller resets its policy first)."""
     obs, info = env.reset(seed=trial_seed)
     traj = [info["position_m"]]
+    closest = float(np.min(obs[: obs_mod.N_RANGES]))
     while True:
         action = act(obs, info)
         last_obs = obs
         obs, _r, term, trunc, info = env.step(action)
         traj.append(info["position_m"])
+        closest = min(closest, float(np.min(obs[: obs_mod.N_RANGES])))
         if term or trunc:
-            return Flight(info, bool(trunc), action, last_obs, traj)
+            return Flight(info, bool(trunc), action, last_obs, traj, closest)
 
 
 @contextmanager
@@ -181,6 +186,7 @@ def run_trial(policy_spec: str, scenario: str, task: str, trial_seed: int, local
         trajectory_m=np.array(flight.trajectory_m),
         end=end,
         **flown,
+        closest_range_m=flight.closest_range_m,
     )
 
 
@@ -296,8 +302,6 @@ def row_key(policy: str, scenario: str, task: str, trials: int, seed: int, local
     if supervisor is not None:
         from dataclasses import asdict
 
-        from huauv_stack.companion.supervisor import SupervisorParams
-
         if pf is None:
             raise UserError(f"--supervised: {policy} is a BBA; the supervisor supervises a learned policy")
         key["supervisor"] = asdict(SupervisorParams.from_cli(supervisor))
@@ -364,7 +368,19 @@ def summarize(results: list[TrialResult], policy: str, scenario: str, task: str,
         "localization": localization,
         "seed": seed,
         "misses": dict(Counter(r.end for r in results if not r.success and r.end).most_common()),
+        **clearance(results),
     }
+
+
+NEAR_PASS_M = SupervisorParams().collision_floor_m  # an arrival that came closer flew past the supervisor's floor
+
+
+def clearance(results: list[TrialResult]) -> dict:
+    """The margin the trials kept: the median over trials of each one's closest observed range
+    (m), and the arrivals that came closer than NEAR_PASS_M on the way (docs/design.md, "Evaluation row JSON")."""
+    closest = [r.closest_range_m for r in results if not np.isnan(r.closest_range_m)]
+    return {"closest_range_median_m": round(float(np.median(closest)), 3) if closest else None,
+            "near_pass_arrivals": sum(r.success and r.closest_range_m < NEAR_PASS_M for r in results)}
 
 
 def count_misses(rows: list[dict]) -> dict[str, int]:
@@ -686,7 +702,7 @@ def run_suite(
         "collisions": sum(r.collision for r in results), "timeouts": sum(r.timeout for r in results),
         "success_pct": round(100.0 * len(ok) / len(results), 2),
         "t_mission_mean": round(float(np.mean([r.t_air_s + r.t_water_s for r in ok])), 3) if ok else None,
-        "by_task": by_task, "misses": count_misses(rows), "rows": rows,
+        "by_task": by_task, "misses": count_misses(rows), **clearance(results), "rows": rows,
     }
 
 
@@ -720,6 +736,11 @@ def format_suite(results: list[dict]) -> str:
                  + "".join(f"{c:>{w}}" for c in cells))
     cells = [f"{r['success_pct']:.1f} %" for r in results]
     lines.append(f"{'':<12} {'':<10} " + "".join(f"{c:>{w}}" for c in cells))
+    if all(r.get("closest_range_median_m") is not None for r in results):  # rows cached before it have none
+        cells = [f"{r['closest_range_median_m']:.2f} m" for r in results]
+        lines.append(f"{'closest':<12} {'median':<10} " + "".join(f"{c:>{w}}" for c in cells))
+        cells = [str(r["near_pass_arrivals"]) for r in results]
+        lines.append(f"{'arrived':<12} {f'< {NEAR_PASS_M} m':<10} " + "".join(f"{c:>{w}}" for c in cells))
     return "\n".join(lines)
 
 
