@@ -53,7 +53,9 @@ def evaluate_suite(policy: Path, suite_name: str, files: list[Path], trials: int
     return {"policy": _label(policy),
             "successes": res["successes"], "trials": res["trials"],
             **{t: res["by_task"][t]["successes"] for t in TASKS},
-            "aw_time_s": round(aw_time, 2) if aw_time else None, "mean_time_s": res["t_mission_mean"]}
+            "aw_time_s": round(aw_time, 2) if aw_time else None, "mean_time_s": res["t_mission_mean"],
+            "closest_range_median_m": res["closest_range_median_m"], "near_pass_arrivals": res["near_pass_arrivals"],
+            "misses": res["misses"]}
 
 
 def evaluate(policy: Path, scenario: str, trials: int, seed: int, workers: int) -> dict:
