@@ -104,3 +104,17 @@ def test_a_session_17_probe_is_the_bundled_lstm_recipe_but_one_imitation_key(nam
     assert _imitation(probe[2], name)[key] == value
     assert probe[2].pop(key) == value
     assert probe == base
+
+
+def test_the_squeeze_rotate_probe_is_the_squeeze_probe_plus_the_rotated_views():
+    """Session 20's probe: the two session 17-18 probes' changes together, nothing else."""
+    squeeze = _read_config_file(str(RECIPES / "probe_squeeze_single.toml"))
+    rotate = _read_config_file(str(RECIPES / "probe_rotate_single.toml"))
+    both = _read_config_file(str(RECIPES / "probe_squeeze_rotate_single.toml"))
+    assert _imitation(both[2], "probe_squeeze_rotate_single.toml")["rotation_beams"] == 2
+    assert both[2].pop("rotation_beams") == rotate[2].pop("rotation_beams") == 2
+    assert both == squeeze
+    assert rotate[2].pop("demonstrator") == "bba-glide-wide" and both[2].pop("demonstrator") == "bba-glide-squeeze"
+    assert both == rotate
+    for algo in ("td3-lstm", "sac-lstm"):
+        config_from_dict(algo_module(algo).Config, both[0], "probe_squeeze_rotate_single.toml")
