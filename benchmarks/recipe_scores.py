@@ -64,6 +64,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--recipe", type=parse_recipe, action="append", required=True, metavar="NAME=JSON[,JSON...]",
                     help="a recipe and its selection JSONs, one per evaluation seed (repeatable)")
     ap.add_argument("--baseline", help="the recipe NAME the others are compared with")
+    ap.add_argument("--plot", type=Path, metavar="PNG", help="also draw each run's sum by recipe, means marked")
+    ap.add_argument("--title", default="", help="the plot's title (e.g. the agent)")
     args = ap.parse_args(argv)
     recipes = dict(args.recipe)
     if args.baseline is not None and args.baseline not in recipes:
@@ -89,7 +91,36 @@ def main(argv: list[str] | None = None) -> int:
             if name != args.baseline:
                 verdict = "at least the baseline" if mean >= base else "below the baseline"
                 print(f"{name}: mean {mean:.1f} against {args.baseline}'s {base:.1f} ({mean - base:+.1f}): {verdict}")
+    if args.plot is not None:
+        plot_scores(args.plot, {n: [sum(v) for v in runs.values()] for n, (_, runs) in tables.items()},
+                    args.baseline, args.title, sorted(next(iter(seed_sets))))
+        print(f"wrote {args.plot}")
     return 0
+
+
+def plot_scores(path: Path, sums: dict[str, list[int]], baseline: str | None, title: str, seeds: list[int]) -> None:
+    """Each run's sum as a point over its recipe, the recipe's mean as a bar, the baseline's as a line."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(1.6 + 1.3 * len(sums), 3.6))
+    for i, (name, values) in enumerate(sums.items()):
+        ax.scatter([i] * len(values), values, color="C0" if name == baseline else "C1", zorder=3)
+        ax.hlines(statistics.fmean(values), i - 0.3, i + 0.3, color="k", lw=2)
+    if baseline is not None:
+        ax.axhline(statistics.fmean(sums[baseline]), color="C0", ls="--", lw=1, label=f"{baseline} mean")
+        ax.legend(loc="lower right", fontsize=8)
+    ax.set_xticks(range(len(sums)), list(sums), rotation=20)
+    ax.set_xlim(-0.6, len(sums) - 0.4)
+    ax.set_ylabel(f"successes summed over evaluation seeds {', '.join(map(str, seeds))}")
+    ax.set_title(title or "recipe scores by training seed")
+    ax.grid(axis="y", alpha=0.3)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 if __name__ == "__main__":

@@ -51,3 +51,11 @@ def test_a_bad_recipe_or_baseline_is_a_one_line_error(capsys):
     with pytest.raises(SystemExit):
         recipe_scores.main(["--recipe", f"a={BUNDLED}", "--baseline", "b"])
     assert "--baseline 'b' is none of the recipes (a)" in capsys.readouterr().err
+
+
+def test_the_plot_is_drawn_beside_the_table(tmp_path, capsys):
+    png = tmp_path / "scores.png"
+    recipe_scores.main(["--recipe", f"bundled={BUNDLED}", "--recipe", f"squeeze={SQUEEZE}", "--baseline", "bundled",
+                        "--plot", str(png), "--title", "td3-lstm"])
+    assert f"wrote {png}" in capsys.readouterr().out
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 5000
