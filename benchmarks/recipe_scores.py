@@ -66,6 +66,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--baseline", help="the recipe NAME the others are compared with")
     ap.add_argument("--plot", type=Path, metavar="PNG", help="also draw each run's sum by recipe, means marked")
     ap.add_argument("--title", default="", help="the plot's title (e.g. the agent)")
+    ap.add_argument("--misses", action="store_true",
+                    help="also give each recipe's validation misses by reason and its margin, per run and "
+                         "evaluation seed, from the JSONs that record them (select_checkpoint.py since session 19)")
     args = ap.parse_args(argv)
     recipes = dict(args.recipe)
     if args.baseline is not None and args.baseline not in recipes:
@@ -91,11 +94,51 @@ def main(argv: list[str] | None = None) -> int:
             if name != args.baseline:
                 verdict = "at least the baseline" if mean >= base else "below the baseline"
                 print(f"{name}: mean {mean:.1f} against {args.baseline}'s {base:.1f} ({mean - base:+.1f}): {verdict}")
+    if args.misses:
+        print_misses(recipes)
     if args.plot is not None:
         plot_scores(args.plot, {n: [sum(v) for v in runs.values()] for n, (_, runs) in tables.items()},
                     args.baseline, args.title, sorted(next(iter(seed_sets))))
         print(f"wrote {args.plot}")
     return 0
+
+
+def recipe_margins(files: list[Path]) -> tuple[int, dict[str, float], float, float] | None:
+    """(runs x seeds counted, mean misses by reason, mean closest-range median in m, mean near-pass
+    arrivals) over the results of files that record them; None if none does."""
+    rows = [r for f in files for r in json.loads(f.read_text())["results"] if "misses" in r]
+    if not rows:
+        return None
+    reasons: dict[str, float] = {}
+    for r in rows:
+        for reason, n in r["misses"].items():
+            reasons[reason] = reasons.get(reason, 0) + n / len(rows)
+    closest = statistics.fmean(r["closest_range_median_m"] for r in rows)
+    near = statistics.fmean(r["near_pass_arrivals"] for r in rows)
+    return len(rows), dict(sorted(reasons.items(), key=lambda kv: -kv[1])), closest, near
+
+
+def print_misses(recipes: dict[str, list[Path]]) -> None:
+    margins = {name: recipe_margins(files) for name, files in recipes.items()}
+    known = {n: m for n, m in margins.items() if m is not None}
+    for name in margins.keys() - known.keys():
+        print(f"{name}: no JSON records misses (selected before session 19)")
+    if not known:
+        return
+    names = list(known)
+    reasons = sorted({r for _, by, _, _ in known.values() for r in by},
+                     key=lambda r: -sum(known[n][1].get(r, 0) for n in names))
+
+    def line(label: str, cells: list[str]) -> None:
+        print(f"{label:78s}" + "".join(f"{c:>12s}" for c in cells))
+
+    print()
+    line("validation misses by reason, mean per run and evaluation seed", names)
+    line("(snapshots counted)", [str(known[n][0]) for n in names])
+    for reason in reasons:
+        line(reason, [f"{known[n][1].get(reason, 0):.1f}" for n in names])
+    line("closest observed range, median over trials (m), mean", [f"{known[n][2]:.3f}" for n in names])
+    line("arrivals that came inside 0.6 m, mean", [f"{known[n][3]:.1f}" for n in names])
 
 
 def plot_scores(path: Path, sums: dict[str, list[int]], baseline: str | None, title: str, seeds: list[int]) -> None:

@@ -59,3 +59,19 @@ def test_the_plot_is_drawn_beside_the_table(tmp_path, capsys):
                         "--plot", str(png), "--title", "td3-lstm"])
     assert f"wrote {png}" in capsys.readouterr().out
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 5000
+
+
+def test_misses_are_the_mean_per_snapshot_of_the_jsons_that_record_them(tmp_path, capsys):
+    data = json.loads(BUNDLED.read_text())
+    rows = [{**r, "misses": {"time-out": 2 * i, "contact (lidar), moving forward": 3},
+             "closest_range_median_m": 0.6 + i / 10, "near_pass_arrivals": 10 * i}
+            for i, r in enumerate(data["results"])]
+    (tmp_path / "s2.json").write_text(json.dumps({**data, "seed": 2, "results": rows}))
+    n, by_reason, closest, near = recipe_scores.recipe_margins([BUNDLED, tmp_path / "s2.json"])
+    assert n == 3 and by_reason == {"contact (lidar), moving forward": 3.0, "time-out": 2.0}
+    assert closest == pytest.approx(0.7) and near == pytest.approx(10.0)
+    assert recipe_scores.recipe_margins([BUNDLED]) is None
+    (tmp_path / "b2.json").write_text(json.dumps({**json.loads(SQUEEZE.read_text()), "seed": 2}))
+    recipe_scores.main(["--recipe", f"a={tmp_path / 's2.json'}", "--recipe", f"b={tmp_path / 'b2.json'}", "--misses"])
+    out = capsys.readouterr().out
+    assert "b: no JSON records misses" in out and "time-out" in out
