@@ -255,6 +255,10 @@ BBA_VARIANTS: dict[str, BbaParams] = {
 # td3-lstm hovers in front of env2's half wall"). bba-glide-squeeze (session 18) scores 216/240
 # against bba-glide-wide's 210; its td3-lstm students scored lower (215.7 of 260 against 221.0),
 # its sac-lstm students higher (222.0 against 216.7; docs/agents.md, "A teacher for narrow gaps").
+# bba-glide-roomy (session 19) scores 212/240 at evaluation seed 1 against bba-glide-squeeze's 211,
+# but its students came nearer, not farther (twice the arrivals inside 0.6 m) and scored lower at
+# both evaluation seeds: td3-lstm 419.0 of 520 against 445.0, sac-lstm 418.7 against 432.7
+# (docs/agents.md, "The squeeze with the wide margin kept").
 PROBE_VARIANTS = ("bba-glide-near", "bba-glide-right", "bba-glide-squeeze", "bba-glide-roomy")
 
 
