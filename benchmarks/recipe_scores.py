@@ -2,7 +2,8 @@
 
     .venv/bin/python benchmarks/recipe_scores.py \\
         --recipe bundled=benchmarks/wide_teacher_probe/selection_3trials_td3-lstm.json,S2.json \\
-        --recipe roomy=benchmarks/roomy_probe/selection_td3-lstm_seed1.json,R2.json --baseline bundled
+        --recipe roomy=benchmarks/roomy_probe/selection_td3-lstm_seed1.json,R2.json --baseline bundled \\
+        [--misses] [--plot docs/figures/recipe_scores_td3-lstm.png --title td3-lstm]
 
 Each JSON is what `benchmarks/select_checkpoint.py --json` wrote for one evaluation seed (one
 snapshot per training run: select with `--last 1`). A run's score is the sum of its
@@ -12,6 +13,9 @@ sum, the recipe's mean and sample standard deviation over its runs, and, with --
 recipe's mean less the baseline's: the probes' rule (docs/agents.md) adopts a recipe whose mean
 is at least the baseline's. Why sum evaluation seeds: one teacher's validation figure moves by 8
 of 240 with the evaluation seed alone, as much as the differences the rules turned on.
+--misses adds each recipe's validation misses by reason and its margin (closest observed range,
+arrivals inside 0.6 m), mean per snapshot, from the JSONs that record them; --plot draws each
+run's sum over its recipe.
 """
 
 from __future__ import annotations
