@@ -98,7 +98,8 @@ def _job(args):
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--policy", default="bba-glide-wide",
-                    help="a policy spec, as huauv eval takes (default bba-glide-wide)")
+                    help="a policy spec, as huauv eval takes, or a BBA variant with fields changed, "
+                         "BASE@FIELD=VALUE[;FIELD=VALUE] (default bba-glide-wide)")
     ap.add_argument("--suite", default="validation", choices=("validation", "train"),
                     help="the generated suite (default validation; never test, which decides nothing)")
     ap.add_argument("--trials-per-scenario", type=int, default=1)
@@ -107,6 +108,13 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.trials_per_scenario < 1 or args.workers < 1:
         ap.error("--trials-per-scenario and --workers must be >= 1")
+    if "@" in args.policy:  # registered for this process and its forked workers, as the sweeps do
+        from huauv_stack.companion.bba import BBA_VARIANTS, variant_params
+
+        try:
+            BBA_VARIANTS[args.policy] = variant_params(args.policy)
+        except ValueError as err:
+            ap.error(f"--policy: {err}")
     files = write_suite_scenarios(args.suite, Path(tempfile.mkdtemp(prefix="huauv-unseen-")))
     jobs = [(args.policy, str(f), task, args.seed * TRIAL_SEED_STRIDE + i)
             for f in files for task in ("air-water", "water-air") for i in range(args.trials_per_scenario)]

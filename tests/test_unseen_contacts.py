@@ -54,3 +54,9 @@ def test_the_demonstrators_unseen_contact_in_proc500005_is_a_wall_top_under_its_
     assert 0.0 < c["over_face_m"] < uc.RING_ABOVE_CENTRE_M  # the top is between the hull's bottom and the ring
     assert abs(c["z_m"] - c["start_z_m"]) < 0.1 and abs(c["climb_last_5_steps_m"]) < 0.05
     assert c["seen_from_line"] and c["z_m"] - c["line_z_m"] > 1.0
+
+
+def test_a_bad_variant_spec_is_a_one_line_error(capsys):
+    with pytest.raises(SystemExit):
+        uc.main(["--policy", "bba-glide-wide@nope=1"])
+    assert "'nope=1' is not FIELD=VALUE of a number field of BbaParams" in capsys.readouterr().err
