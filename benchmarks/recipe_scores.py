@@ -82,16 +82,17 @@ def main(argv: list[str] | None = None) -> int:
     if len(seed_sets) > 1:
         ap.error(f"the recipes are scored at different evaluation seeds: {sorted(seed_sets)}")
     means = {}
-    print(f"{'recipe':12s} {'run':56s} {'by evaluation seed':>20s} {'sum':>5s}")
+    w = max(12, *(len(n) for n in tables))
+    print(f"{'recipe':{w}s} {'run':56s} {'by evaluation seed':>20s} {'sum':>5s}")
     for name, (seeds, runs) in tables.items():
         for run, scores in runs.items():
             by_seed = " ".join(f"{s}:{v}" for s, v in zip(seeds, scores, strict=True))
-            print(f"{name:12s} {run:56s} {by_seed:>20s} {sum(scores):5d}")
+            print(f"{name:{w}s} {run:56s} {by_seed:>20s} {sum(scores):5d}")
         sums = [sum(v) for v in runs.values()]
         means[name] = statistics.fmean(sums)
         sd = statistics.stdev(sums) if len(sums) > 1 else float("nan")
         label = f"mean +- sd over {len(sums)} runs"
-        print(f"{name:12s} {label:56s} {'':>20s} {means[name]:5.1f} +- {sd:.1f}")
+        print(f"{name:{w}s} {label:56s} {'':>20s} {means[name]:5.1f} +- {sd:.1f}")
     if args.baseline is not None:
         base = means[args.baseline]
         for name, mean in means.items():
@@ -130,11 +131,12 @@ def print_misses(recipes: dict[str, list[Path]]) -> None:
     if not known:
         return
     names = list(known)
+    w = max(12, *(len(n) + 2 for n in names))
     reasons = sorted({r for _, by, _, _ in known.values() for r in by},
                      key=lambda r: -sum(known[n][1].get(r, 0) for n in names))
 
     def line(label: str, cells: list[str]) -> None:
-        print(f"{label:78s}" + "".join(f"{c:>12s}" for c in cells))
+        print(f"{label:78s}" + "".join(f"{c:>{w}s}" for c in cells))
 
     print()
     line("validation misses by reason, mean per run and evaluation seed", names)
