@@ -163,7 +163,7 @@ def plot_scores(path: Path, sums: dict[str, list[int]], baseline: str | None, ti
         ax.legend(loc="lower right", fontsize=8)
     ax.set_xticks(range(len(sums)), list(sums), rotation=20)
     ax.set_xlim(-0.6, len(sums) - 0.4)
-    ax.set_ylabel(f"successes summed over evaluation seeds {', '.join(map(str, seeds))}")
+    ax.set_ylabel(f"successes, sum over eval. seeds {', '.join(map(str, seeds))}")
     ax.set_title(title or "recipe scores by training seed")
     ax.grid(axis="y", alpha=0.3)
     fig.tight_layout()
