@@ -118,3 +118,19 @@ def test_the_squeeze_rotate_probe_is_the_squeeze_probe_plus_the_rotated_views():
     assert both == rotate
     for algo in ("td3-lstm", "sac-lstm"):
         config_from_dict(algo_module(algo).Config, both[0], "probe_squeeze_rotate_single.toml")
+
+
+def test_the_mlp_squeeze_rotate_probe_is_the_bundled_mlp_recipe_with_the_same_two_changes():
+    """The recipe is the same for all four agents: the MLP file differs from bundled.toml as the
+    LSTM probe differs from bundled_single.toml."""
+    for probe_name, base_name, algos in (("probe_squeeze_rotate.toml", "bundled.toml", ("ddpg-mlp", "sac-mlp")),
+                                         ("probe_squeeze_rotate_single.toml", "bundled_single.toml",
+                                          ("td3-lstm", "sac-lstm"))):
+        base = _read_config_file(str(RECIPES / base_name))
+        probe = _read_config_file(str(RECIPES / probe_name))
+        assert probe[2].pop("rotation_beams") == 2
+        assert probe[2].pop("demonstrator") == "bba-glide-squeeze"
+        assert base[2].pop("demonstrator") == "bba-glide-wide"
+        assert probe == base
+        for algo in algos:
+            config_from_dict(algo_module(algo).Config, probe[0], probe_name)
