@@ -28,6 +28,18 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 
+def sweep_row(base: str, held: list[str], base_climb_first_m: float, param: str, value: float,
+              suite: dict, env1: dict) -> dict:
+    """One value's record: the validation suite's and the env1 A-W row's figures (run_suite's and
+    run_row's dicts). The swept field goes in after the base's climb_first_m, so that a sweep of
+    climb_first_m records the value flown."""
+    time_s = (env1["t_air_mean"] + env1["t_water_mean"]) if env1["successes"] else math.nan
+    return {"base": base, "set": held, "climb_first_m": base_climb_first_m, param: value,
+            "validation_successes": suite["successes"], "validation_trials": suite["trials"],
+            "validation_misses": suite["misses"], "env1_aw_successes": env1["successes"],
+            "env1_aw_trials": env1["trials"], "env1_aw_time_s": round(time_s, 2)}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--base", default="bba-glide", help="the BBA variant (BBA_VARIANTS) the values change")
@@ -69,13 +81,10 @@ def main(argv: list[str] | None = None) -> int:
                           localization="ekf", workers=args.workers, progress=False)
         env1 = run_row(name, "env1", "air-water", trials=args.env1_trials, seed=0, localization="ekf",
                        workers=args.workers, progress=False)[0]
-        time_s = (env1["t_air_mean"] + env1["t_water_mean"]) if env1["successes"] else math.nan
-        rows.append({"base": args.base, "set": args.set, args.param: v, "climb_first_m": base.climb_first_m,
-                     "validation_successes": suite["successes"], "validation_trials": suite["trials"],
-                     "validation_misses": suite["misses"], "env1_aw_successes": env1["successes"],
-                     "env1_aw_trials": env1["trials"], "env1_aw_time_s": round(time_s, 2)})
+        rows.append(sweep_row(args.base, args.set, base.climb_first_m, args.param, v, suite, env1))
         print(f"# {name}: validation {suite['successes']}/{suite['trials']}, env1 A-W "
-              f"{env1['successes']}/{env1['trials']} in {time_s:.2f} s", file=sys.stderr, flush=True)
+              f"{env1['successes']}/{env1['trials']} in {rows[-1]['env1_aw_time_s']:.2f} s", file=sys.stderr,
+              flush=True)
     held_note = "".join(f", {change}" for change in args.set)
     print(f"{args.base}, climb_first_m {base.climb_first_m:g}{held_note}; EKF, evaluation seed 0; "
           f"{time.time() - t0:.0f} s\n")

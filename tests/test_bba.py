@@ -279,3 +279,21 @@ def test_the_sweep_names_a_bad_held_field_before_it_flies(capsys):
         sweep.main(["--base", "bba-glide-wide", "--set", "squeeze_cost=7", "--param", "squeeze_half_m",
                     "--values", "0.65"])
     assert "'squeeze_cost=7' is not FIELD=VALUE of a number field" in capsys.readouterr().err
+
+
+def test_a_sweep_of_climb_first_m_records_the_value_flown():
+    """A sweep's row keeps the base's climb_first_m beside the swept field; sweeping climb_first_m
+    itself, the row holds the swept value (it once held the base's 1.0)."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "bba_descent_sweep.py"
+    spec = importlib.util.spec_from_file_location("bba_descent_sweep", path)
+    sweep = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(sweep)
+    suite = {"successes": 140, "trials": 240, "misses": {"time-out": 41}}
+    env1 = {"successes": 10, "trials": 10, "t_air_mean": 24.0, "t_water_mean": 2.8}
+    row = sweep.sweep_row("bba-glide-wide", [], 1.0, "climb_first_m", 10.0, suite, env1)
+    assert row["climb_first_m"] == 10.0 and row["env1_aw_time_s"] == 26.8
+    row = sweep.sweep_row("bba-glide-wide", [], 1.0, "above_target_m", 0.05, suite, env1)
+    assert row["climb_first_m"] == 1.0 and row["above_target_m"] == 0.05
