@@ -29,19 +29,16 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from huauv_stack.learn.evaluation import TRIAL_SEED_STRIDE, run_trial, trial_map, write_suite_scenarios  # noqa: E402
-from sim.scenario import Box, Cylinder, Pipe, Scenario, load_scenario  # noqa: E402
+from sim.generator import aabb  # noqa: E402
+from sim.scenario import Box, Pipe, Scenario, load_scenario  # noqa: E402
 
 RING_ABOVE_CENTRE_M = 0.075  # sim/models/huauv.xml: the LIDAR site over the hull's centre
 
 
 def vertical_extent_m(ob) -> tuple[float, float]:
     """(bottom, top) of an obstacle in world z (m)."""
-    if isinstance(ob, Cylinder):
-        return ob.z
-    if isinstance(ob, Box):
-        return ob.center[2] - ob.size[2] / 2, ob.center[2] + ob.size[2] / 2
-    zs = (ob.start[2], ob.end[2])
-    return min(zs) - ob.radius, max(zs) + ob.radius
+    lo, hi = aabb(ob)
+    return float(lo[2]), float(hi[2])
 
 
 def face_met(ob, p: np.ndarray) -> tuple[str, float]:

@@ -170,7 +170,8 @@ def _sdf(ob: Obstacle, p: np.ndarray) -> np.ndarray:
     return np.linalg.norm(p - (a + t[:, None] * ab), axis=1) - ob.radius
 
 
-def _aabb(ob: Obstacle) -> tuple[np.ndarray, np.ndarray]:
+def aabb(ob: Obstacle) -> tuple[np.ndarray, np.ndarray]:
+    """(lowest corner, highest corner) of the obstacle's axis-aligned bounding box, world m."""
     if isinstance(ob, Cylinder):
         return (np.array([ob.center[0] - ob.radius, ob.center[1] - ob.radius, ob.z[0]]),
                 np.array([ob.center[0] + ob.radius, ob.center[1] + ob.radius, ob.z[1]]))
@@ -198,7 +199,7 @@ def _inside_tank(ob: Obstacle, tank: Tank) -> bool:
         pts = np.array([ob.start, ob.end])
         lo, hi = pts.min(axis=0), pts.max(axis=0)
     else:
-        lo, hi = _aabb(ob)
+        lo, hi = aabb(ob)
     hx, hy = tank.half_xy
     e = 1e-6
     return bool(lo[0] >= -hx - e and hi[0] <= hx + e and lo[1] >= -hy - e and hi[1] <= hy + e
@@ -235,7 +236,7 @@ class _FreeSpace:
         free = self.free.copy()
         m = PASSAGE_CLEARANCE_M
         for ob in obs:
-            lo, hi = _aabb(ob)
+            lo, hi = aabb(ob)
             sl = tuple(self._index_range(i, lo[i] - m, hi[i] + m) for i in range(3))
             sub = np.meshgrid(*(self.axes[i][sl[i]] for i in range(3)), indexing="ij")
             if sub[0].size == 0:
@@ -248,7 +249,7 @@ class _FreeSpace:
         """Voxels within inflate_m of any of the obstacles."""
         occ = np.zeros_like(self.free)
         for ob in obs:
-            lo, hi = _aabb(ob)
+            lo, hi = aabb(ob)
             sl = tuple(self._index_range(i, lo[i] - inflate_m, hi[i] + inflate_m) for i in range(3))
             sub = np.meshgrid(*(self.axes[i][sl[i]] for i in range(3)), indexing="ij")
             if sub[0].size == 0:
