@@ -265,9 +265,8 @@ def test_glide_squeeze_keeps_the_wide_margin_where_the_wide_corridor_fits():
         assert info["arrived"] and closest_m > floor_m + 0.05, (seed, closest_m)
 
 
-def test_the_sweep_names_a_bad_held_field_before_it_flies(capsys):
-    """benchmarks/bba_descent_sweep.py --set holds other BbaParams fields for every value; a field
-    that is not a number field of BbaParams is a one-line error before any trial is flown."""
+def _sweep_module():
+    """benchmarks/bba_descent_sweep.py as a module (benchmarks/ is not a package)."""
     import importlib.util
     from pathlib import Path
 
@@ -275,6 +274,13 @@ def test_the_sweep_names_a_bad_held_field_before_it_flies(capsys):
     spec = importlib.util.spec_from_file_location("bba_descent_sweep", path)
     sweep = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(sweep)
+    return sweep
+
+
+def test_the_sweep_names_a_bad_held_field_before_it_flies(capsys):
+    """benchmarks/bba_descent_sweep.py --set holds other BbaParams fields for every value; a field
+    that is not a number field of BbaParams is a one-line error before any trial is flown."""
+    sweep = _sweep_module()
     with pytest.raises(SystemExit):
         sweep.main(["--base", "bba-glide-wide", "--set", "squeeze_cost=7", "--param", "squeeze_half_m",
                     "--values", "0.65"])
@@ -284,13 +290,7 @@ def test_the_sweep_names_a_bad_held_field_before_it_flies(capsys):
 def test_a_sweep_of_climb_first_m_records_the_value_flown():
     """A sweep's row keeps the base's climb_first_m beside the swept field; sweeping climb_first_m
     itself, the row holds the swept value (it once held the base's 1.0)."""
-    import importlib.util
-    from pathlib import Path
-
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "bba_descent_sweep.py"
-    spec = importlib.util.spec_from_file_location("bba_descent_sweep", path)
-    sweep = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(sweep)
+    sweep = _sweep_module()
     suite = {"successes": 140, "trials": 240, "misses": {"time-out": 41}}
     env1 = {"successes": 10, "trials": 10, "t_air_mean": 24.0, "t_water_mean": 2.8}
     row = sweep.sweep_row("bba-glide-wide", [], 1.0, "climb_first_m", 10.0, suite, env1)
