@@ -1,5 +1,9 @@
 """The training recipes in benchmarks/recipes/ are valid `huauv train --config` files for the
-algorithms they are written for, and bundled_single.toml is bundled.toml plus the LSTM mode."""
+algorithms they are written for, and bundled_single.toml is bundled.toml plus the LSTM mode.
+
+Since session 21 the bundled recipe is session 20's squeeze + rotate probe; the recipe bundled
+in sessions 14-20 is kept as probe_wide(_single).toml, the base every probe of sessions 15-20
+changed one or two things of."""
 
 from pathlib import Path
 
@@ -19,7 +23,8 @@ def test_recipe_loads_for_its_algorithms(recipe, algo):
     agent, env, imitation = _read_config_file(str(RECIPES / recipe))
     cfg = config_from_dict(algo_module(algo).Config, agent, recipe)
     _check_env_kwargs(env, recipe)
-    assert _imitation(imitation, recipe)["demonstrator"] == "bba-glide-wide"
+    assert _imitation(imitation, recipe)["demonstrator"] == "bba-glide-squeeze"
+    assert _imitation(imitation, recipe)["rotation_beams"] == 2
     assert cfg.train_every == 4
     if recipe == "bundled_single.toml":
         assert cfg.mode == "single"
@@ -64,11 +69,9 @@ def test_every_bundled_student_was_taught_by_the_recipes_demonstrator(algo):
 
 
 @pytest.mark.parametrize("name,base_name,teacher,algos", [
-    ("probe_near_single.toml", "bundled_single.toml", "bba-glide-near", ("td3-lstm", "sac-lstm")),
-    ("probe_wide_single.toml", "bundled_single.toml", "bba-glide-wide", ("td3-lstm", "sac-lstm")),
-    ("probe_wide.toml", "bundled.toml", "bba-glide-wide", ("ddpg-mlp", "sac-mlp")),
-    ("probe_squeeze_single.toml", "bundled_single.toml", "bba-glide-squeeze", ("td3-lstm", "sac-lstm")),
-    ("probe_roomy_single.toml", "bundled_single.toml", "bba-glide-roomy", ("td3-lstm", "sac-lstm")),
+    ("probe_near_single.toml", "probe_wide_single.toml", "bba-glide-near", ("td3-lstm", "sac-lstm")),
+    ("probe_squeeze_single.toml", "probe_wide_single.toml", "bba-glide-squeeze", ("td3-lstm", "sac-lstm")),
+    ("probe_roomy_single.toml", "probe_wide_single.toml", "bba-glide-roomy", ("td3-lstm", "sac-lstm")),
 ])
 def test_a_probe_recipe_is_its_bundled_recipe_but_its_demonstrator(name, base_name, teacher, algos):
     base = _read_config_file(str(RECIPES / base_name))
@@ -99,7 +102,7 @@ def test_every_bundled_student_was_chosen_the_same_way_over_three_seeds(algo):
                                             ("probe_jitter_single.toml", "heading_jitter_rad", 0.5),
                                             ("probe_rotate_single.toml", "rotation_beams", 2)])
 def test_a_session_17_probe_is_the_bundled_lstm_recipe_but_one_imitation_key(name, key, value):
-    base = _read_config_file(str(RECIPES / "bundled_single.toml"))
+    base = _read_config_file(str(RECIPES / "probe_wide_single.toml"))
     probe = _read_config_file(str(RECIPES / name))
     assert _imitation(probe[2], name)[key] == value
     assert probe[2].pop(key) == value
@@ -120,17 +123,21 @@ def test_the_squeeze_rotate_probe_is_the_squeeze_probe_plus_the_rotated_views():
         config_from_dict(algo_module(algo).Config, both[0], "probe_squeeze_rotate_single.toml")
 
 
-def test_the_mlp_squeeze_rotate_probe_is_the_bundled_mlp_recipe_with_the_same_two_changes():
-    """The recipe is the same for all four agents: the MLP file differs from bundled.toml as the
-    LSTM probe differs from bundled_single.toml."""
-    for probe_name, base_name, algos in (("probe_squeeze_rotate.toml", "bundled.toml", ("ddpg-mlp", "sac-mlp")),
-                                         ("probe_squeeze_rotate_single.toml", "bundled_single.toml",
-                                          ("td3-lstm", "sac-lstm"))):
+def test_the_bundled_recipe_is_the_squeeze_rotate_probe_and_the_sessions_14_to_20_recipe_is_kept():
+    """Adopted in session 21: bundled(_single).toml hold the settings of the squeeze + rotate probe
+    files the bundled students were trained from, and differ from the recipe they replaced (kept
+    as probe_wide(_single).toml, the wide teacher without rotated views) in those two keys only."""
+    for probe_name, base_name, old_name, algos in (
+            ("probe_squeeze_rotate.toml", "bundled.toml", "probe_wide.toml", ("ddpg-mlp", "sac-mlp")),
+            ("probe_squeeze_rotate_single.toml", "bundled_single.toml", "probe_wide_single.toml",
+             ("td3-lstm", "sac-lstm"))):
         base = _read_config_file(str(RECIPES / base_name))
         probe = _read_config_file(str(RECIPES / probe_name))
+        old = _read_config_file(str(RECIPES / old_name))
+        assert probe == base
         assert probe[2].pop("rotation_beams") == 2
         assert probe[2].pop("demonstrator") == "bba-glide-squeeze"
-        assert base[2].pop("demonstrator") == "bba-glide-wide"
-        assert probe == base
+        assert old[2].pop("demonstrator") == "bba-glide-wide" and "rotation_beams" not in old[2]
+        assert probe == old
         for algo in algos:
             config_from_dict(algo_module(algo).Config, probe[0], probe_name)
