@@ -166,7 +166,7 @@ def test_glide_near_is_glide_late_following_contours_nearer_and_flies_env2(task)
 
 
 def test_glide_wide_is_glide_late_with_a_wider_corridor_and_passes_env2_above_the_supervisor_floor():
-    """bba-glide-wide, the bundled recipe's demonstrator since session 14, differs from
+    """bba-glide-wide, the bundled recipe's demonstrator in sessions 14-20, differs from
     bba-glide-late in corridor_half_m alone (0.75 m against 0.65 m). In env2's water-air task
     bba-glide-late passes the walls at 0.60-0.61 m, at the supervisor's collision floor (0.6 m),
     so its students, a few cm closer, are handed over; bba-glide-wide keeps more than 5 cm more."""

@@ -10,7 +10,7 @@ from huauv_stack.commands.outputs import finite_json, output_dir, output_file
 from huauv_stack.errors import UserError
 
 # evaluation.TABLE_POLICIES, not imported here so that the CLI starts light (tests/test_eval.py)
-TABLE_POLICIES = "td3-lstm,sac-lstm,ddpg-mlp,sac-mlp,bba,bba-glide,bba-glide-late,bba-glide-wide"
+TABLE_POLICIES = "td3-lstm,sac-lstm,ddpg-mlp,sac-mlp,bba,bba-glide,bba-glide-late,bba-glide-wide,bba-glide-squeeze"
 SUITE_DIR = Path("out") / "suites"  # generated suite scenarios as TOML, one folder per suite
 
 

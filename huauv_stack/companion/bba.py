@@ -221,7 +221,7 @@ BBA_VARIANTS: dict[str, BbaParams] = {
     "bba-glide": BbaParams(glide=True),
     "bba-glide-late": BbaParams(glide=True, descend_within_m=2.0),
     "bba-glide-near": BbaParams(glide=True, descend_within_m=2.0, follow_m=0.8),
-    # the bundled recipe's demonstrator since session 14: bba-glide-late sweeping a corridor
+    # the bundled recipe's demonstrator in sessions 14-20: bba-glide-late sweeping a corridor
     # 0.75 m wide on each side, not 0.65 m, so that its students pass obstacles above the
     # supervisor's 0.6 m floor (docs/navigation.md, docs/agents.md "A wider teacher")
     "bba-glide-wide": BbaParams(glide=True, descend_within_m=2.0, corridor_half_m=0.75),
@@ -231,7 +231,9 @@ BBA_VARIANTS: dict[str, BbaParams] = {
     # 0.15, 209 and 31.34 at 0.3, 208 and 40.14 at 0.6; benchmarks/bba_descent_sweep.py --base
     # bba-glide-wide --param turn_bias_rad --trials-per-scenario 3)
     "bba-glide-right": BbaParams(glide=True, descend_within_m=2.0, corridor_half_m=0.75, turn_bias_rad=0.15),
-    # a probe (session 18): bba-glide-wide that also takes directions free only in bba-glide-late's
+    # the bundled recipe's demonstrator since session 21 (with rotated views, docs/agents.md
+    # "Squeeze and rotated views together"); a probe in session 18: bba-glide-wide that also
+    # takes directions free only in bba-glide-late's
     # 0.65 m corridor, at 0.5 rad more cost, so that it passes gaps of 1.3-1.5 m instead of turning
     # back or in place until the step limit. Validation (3 trials a scenario, of 240): 210 for
     # bba-glide-wide; 214 with squeeze_cost_rad 0.25, 1 and 7 (7: narrow only where nothing is free
@@ -252,14 +254,13 @@ BBA_VARIANTS: dict[str, BbaParams] = {
 # bba-glide-late's 211/240, but its students scored lower (docs/agents.md, "A nearer teacher").
 # bba-glide-right (session 16) is level with bba-glide-wide on validation, and its students
 # scored lower (td3-lstm 218.0 of 260 over three seeds against 221.0; docs/agents.md, "Why
-# td3-lstm hovers in front of env2's half wall"). bba-glide-squeeze (session 18) scores 216/240
-# against bba-glide-wide's 210; its td3-lstm students scored lower (215.7 of 260 against 221.0),
-# its sac-lstm students higher (222.0 against 216.7; docs/agents.md, "A teacher for narrow gaps").
+# td3-lstm hovers in front of env2's half wall"). bba-glide-squeeze (session 18) left this list
+# in session 21, when with rotated views it became the bundled recipe's demonstrator.
 # bba-glide-roomy (session 19) scores 212/240 at evaluation seed 1 against bba-glide-squeeze's 211,
 # but its students came nearer, not farther (twice the arrivals inside 0.6 m) and scored lower at
 # both evaluation seeds: td3-lstm 419.0 of 520 against 445.0, sac-lstm 418.7 against 432.7
 # (docs/agents.md, "The squeeze with the wide margin kept").
-PROBE_VARIANTS = ("bba-glide-near", "bba-glide-right", "bba-glide-squeeze", "bba-glide-roomy")
+PROBE_VARIANTS = ("bba-glide-near", "bba-glide-right", "bba-glide-roomy")
 
 
 VARIANT_SPEC = "a BBA_VARIANTS name or BASE@FIELD=VALUE[;FIELD=VALUE]"  # what variant_params reads

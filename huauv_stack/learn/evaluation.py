@@ -419,7 +419,7 @@ PAPER_TABLE_I = {
     ("env2", "water-air", "bba"): ("34.3 +- 22.93", "6.13 +- 17.22", 8),
 }
 TABLE_POLICIES = ("td3-lstm", "sac-lstm", "ddpg-mlp", "sac-mlp", "bba", "bba-glide", "bba-glide-late",
-                  "bba-glide-wide")
+                  "bba-glide-wide", "bba-glide-squeeze")
 
 
 def paper_row(scenario: str, task: str, policy: str):
