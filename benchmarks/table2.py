@@ -139,7 +139,7 @@ def main() -> int:
         f"{', '.join(sorted({str(r.get('commit'))[:12] for r in rows}))} (each row's JSON has its commit).",
         "Env1: the students of `bba-glide-late` that were bundled until session 14, which never saw",
         "env2 (benchmarks/table2/NAME-env1/; the bundled policies are now the students of",
-        "`bba-glide-wide`, docs/agents.md, and their env2 rows are in [results.md](results.md)).",
+        "`bba-glide-squeeze`, docs/agents.md, and their env2 rows are in [results.md](results.md)).",
         "The whole table is one teacher's: Both and Env2 were taught by `bba-glide-late` too.",
         "Both: the Env1 policy's training command run again (same recipe and seed; the shipped run",
         "folder was not kept, and a rerun",
