@@ -4,7 +4,7 @@
     .venv/bin/python benchmarks/select_checkpoint.py RUNS/td3-lstm/seed_* --suite validation --last 2 \\
         --json out/select/td3-lstm.json --install td3-lstm
     # 2. evaluate every seed's best snapshot and the BBAs, print the table (and write the page):
-    .venv/bin/python benchmarks/seed_rows.py out/select/*.json [--trials 30] [--doc docs/results_seeds.md]
+    .venv/bin/python benchmarks/seed_rows.py out/select/*.json [--trials 30] [--bba NAMES] [--doc docs/results_seeds.md]
 
 A selection file names its policy by the algorithm of its runs (their config.json), else by its
 stem.
@@ -99,6 +99,16 @@ def spread(vals: list) -> str:
     return f"{statistics.mean(xs):.1f} +- {statistics.stdev(xs):.1f}"
 
 
+def bba_list(text: str) -> tuple[str, ...]:
+    """--bba: comma-separated BBA names; argparse.ArgumentTypeError naming an unknown one."""
+    names = tuple(n.strip() for n in text.split(",") if n.strip())
+    unknown = [n for n in names if n not in BBA_SPECS]
+    if unknown or not names:
+        raise argparse.ArgumentTypeError(f"unknown BBA {', '.join(unknown) or '(none given)'}; "
+                                         f"the BBAs are {', '.join(BBA_SPECS)}")
+    return names
+
+
 def kept_rows(page: Path, fresh: set[str]) -> dict[str, list[str]]:
     """The table lines of an earlier page, by policy, for the learned policies not in `fresh`
     (the BBAs are always flown again: they are code, and cheap to key by their source)."""
@@ -126,6 +136,10 @@ def main() -> int:
     ap.add_argument("--test-scenarios", type=int, help="only the test suite's first N (a quick look)")
     ap.add_argument("--cache", type=Path, help="JSON file of earlier results (by policy sha256, trials, test slice)")
     ap.add_argument("--doc", type=Path, help="write the markdown page here")
+    ap.add_argument("--bba", type=bba_list, default=BBA_SPECS, metavar="NAMES",
+                    help="the BBA rows, comma-separated (default all of them; each is flown again, since a BBA "
+                         "is keyed by its source): the demonstrator alone costs one row instead of "
+                         f"{len(BBA_SPECS)}")
     ap.add_argument("--keep-from", type=Path, metavar="PAGE",
                     help="an earlier page of this command: keep its rows of the learned policies that no "
                          "selection here names (their run folders may be gone), marked as kept")
@@ -147,7 +161,7 @@ def main() -> int:
     header = f"| policy | seed run | snapshot | {' | '.join(COLS)} |"
     lines = [header, "|" + " --- |" * (3 + len(COLS))]
     t0 = time.perf_counter()
-    for name in BBA_SPECS:
+    for name in args.bba:
         r = evaluate(name, args.trials, test_files, args.workers, cache, args.cache)
         lines.append(f"| {name} | - | - | " + " | ".join(fmt(r[c]) for c in COLS) + " |")
         print(lines[-1], flush=True)
@@ -173,6 +187,7 @@ def main() -> int:
     wall = time.perf_counter() - t0
     table = "\n".join(lines)
     cmd = " ".join(["python benchmarks/seed_rows.py", *map(str, args.selections), "--trials", str(args.trials),
+                    *(["--bba", ",".join(args.bba)] if tuple(args.bba) != BBA_SPECS else []),
                     *(["--keep-from", str(args.keep_from)] if args.keep_from else [])])
     kept_note = (f" The rows of {', '.join(kept)} were not flown again: they are kept from the page this one "
                  f"replaced ({args.keep_from}, made by this command with the same trials and test slice), whose "

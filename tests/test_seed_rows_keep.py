@@ -59,3 +59,15 @@ def test_a_selection_is_named_by_its_runs_algorithm_else_by_its_file():
     assert seed_rows.selection_name(path, sel) == "sac-lstm"
     gone = {"results": [{**r, "run": "/nonexistent/run/seed_0"} for r in sel["results"]]}
     assert seed_rows.selection_name(path, gone) == "selection_sac-lstm"
+
+
+def test_the_bba_rows_are_chosen_by_name_and_an_unknown_one_is_named():
+    import argparse
+
+    import pytest
+
+    assert seed_rows.bba_list("bba-glide-squeeze, bba") == ("bba-glide-squeeze", "bba")
+    with pytest.raises(argparse.ArgumentTypeError, match="unknown BBA bba-nope; the BBAs are bba, "):
+        seed_rows.bba_list("bba,bba-nope")
+    with pytest.raises(argparse.ArgumentTypeError, match="none given"):
+        seed_rows.bba_list(" , ")
