@@ -137,9 +137,9 @@ def main() -> int:
     ap.add_argument("--cache", type=Path, help="JSON file of earlier results (by policy sha256, trials, test slice)")
     ap.add_argument("--doc", type=Path, help="write the markdown page here")
     ap.add_argument("--bba", type=bba_list, default=BBA_SPECS, metavar="NAMES",
-                    help="the BBA rows, comma-separated (default all of them; each is flown again, since a BBA "
-                         "is keyed by its source): the demonstrator alone costs one row instead of "
-                         f"{len(BBA_SPECS)}")
+                    help="the BBA rows, comma-separated (default all of them; a BBA is cached by its source, "
+                         "so a change to bba.py flies its rows again): the demonstrator alone costs one row "
+                         f"instead of {len(BBA_SPECS)}")
     ap.add_argument("--keep-from", type=Path, metavar="PAGE",
                     help="an earlier page of this command: keep its rows of the learned policies that no "
                          "selection here names (their run folders may be gone), marked as kept")
@@ -187,7 +187,7 @@ def main() -> int:
     wall = time.perf_counter() - t0
     table = "\n".join(lines)
     cmd = " ".join(["python benchmarks/seed_rows.py", *map(str, args.selections), "--trials", str(args.trials),
-                    *(["--bba", ",".join(args.bba)] if tuple(args.bba) != BBA_SPECS else []),
+                    *(["--bba", ",".join(args.bba)] if args.bba != BBA_SPECS else []),
                     *(["--keep-from", str(args.keep_from)] if args.keep_from else [])])
     kept_note = (f" The rows of {', '.join(kept)} were not flown again: they are kept from the page this one "
                  f"replaced ({args.keep_from}, made by this command with the same trials and test slice), whose "
