@@ -82,6 +82,14 @@ class BbaParams:
     # (docs/navigation.md, "bba-glide-squeeze"); 0: off
     squeeze_half_m: float = 0.0
     squeeze_cost_rad: float = 0.5
+    # glide only: on the level leg in air, climb this many metres per metre flown forward, up to
+    # level_climb_cap_m above the target. A planar ring flown level cannot see a structure whose
+    # top is between the hull's bottom (0.045 m below the centre) and the ring (0.075 m above):
+    # the leading edge meets the hull unseen. Climbing at slope s, the ring saw that top
+    # 0.12 / s m before the edge (0.6 m at 0.2), while it still stood above the ring
+    # (docs/navigation.md, "bba-glide-climb"); 0: level, as before
+    level_climb_slope: float = 0.0
+    level_climb_cap_m: float = math.inf
 
 
 class BBA:
@@ -110,8 +118,9 @@ class BBA:
 
         vertical = float(np.clip(p.vertical_gain * dz, -ob.MAX_VERTICAL_MPS, ob.MAX_VERTICAL_MPS))
         move_horizontally = True
+        level = False
         if p.glide:
-            vertical, move_horizontally = self._glide(dz, horiz)
+            vertical, move_horizontally, level = self._glide(dz, horiz)
         elif crossing and alt < 0.0:
             # in water, target in air: climb out vertically first
             vertical = ob.MAX_VERTICAL_MPS
@@ -128,6 +137,8 @@ class BBA:
         forward, yaw_change = 0.0, float(np.clip(p.yaw_gain * heading_err, -ob.MAX_YAW_STEP_RAD, ob.MAX_YAW_STEP_RAD))
         if move_horizontally and horiz > 0.05:
             forward, yaw_change = self._horizontal(ranges, self._angles[sensor], heading_err, horiz)
+            if level and sensor == "lidar" and -dz < p.level_climb_cap_m:
+                vertical = p.level_climb_slope * forward  # a slope: no climb while turning in place
             # over the last metre, slow with the distance left: the vehicle (which now makes its
             # full 0.25 m/s in water too) stops at the target instead of past it
             forward = min(forward, p.approach_gain_ps * horiz)
@@ -146,17 +157,18 @@ class BBA:
         cmd = ob.VelocityCommand(forward_mps=forward, vertical_mps=vertical, yaw_change_rad=yaw_change)
         return ob.unscale_command(cmd).astype(np.float32)
 
-    def _glide(self, dz: float, horiz: float) -> tuple[float, bool]:
-        """(vertical speed in m/s, whether to move horizontally) of the glide variant."""
+    def _glide(self, dz: float, horiz: float) -> tuple[float, bool, bool]:
+        """(vertical speed in m/s, whether to move horizontally, whether this is the level leg)
+        of the glide variant."""
         p, vmax = self.p, ob.MAX_VERTICAL_MPS
         if dz > p.climb_first_m:
-            return vmax, False
+            return vmax, False, False
         if horiz <= p.over_target_m:
-            return float(np.clip(p.vertical_gain * dz, -vmax, vmax)), False
+            return float(np.clip(p.vertical_gain * dz, -vmax, vmax)), False, False
         if dz < -p.above_target_m and horiz > p.descend_within_m:
-            return 0.0, True
+            return 0.0, True, True
         aim = dz + p.above_target_m if dz < -p.above_target_m else dz
-        return float(np.clip(aim * ob.MAX_FORWARD_MPS / (horiz - p.over_target_m), -vmax, vmax)), True
+        return float(np.clip(aim * ob.MAX_FORWARD_MPS / (horiz - p.over_target_m), -vmax, vmax)), True, False
 
     def _horizontal(self, r: np.ndarray, ang: np.ndarray, heading_err: float, horiz: float):
         """Steer for the goal; when its corridor is blocked, follow the contour: take the free
@@ -247,6 +259,14 @@ BBA_VARIANTS: dict[str, BbaParams] = {
     # 29.40 (benchmarks/bba_descent_sweep.py --base bba-glide-squeeze --param corridor_half_m
     # --values 0.8,0.85 --trials-per-scenario 3)
     "bba-glide-roomy": BbaParams(glide=True, descend_within_m=2.0, corridor_half_m=0.85, squeeze_half_m=0.65),
+    # a probe (session 22): bba-glide-squeeze climbing 0.2 m per metre on its level air leg, up to
+    # 3.5 m above the target, so that its ring sees the tops it would otherwise meet unseen.
+    # Validation (3 trials a scenario, of 240): 222 at evaluation seed 0 and 220 at seed 1 against
+    # bba-glide-squeeze's 216 and 211; env1 A-W 29.78 s against 29.40 (benchmarks/bba_descent_sweep.py
+    # --base bba-glide-squeeze --set level_climb_slope=0.2 --param level_climb_cap_m --values 3,3.5
+    # --trials-per-scenario 3)
+    "bba-glide-climb": BbaParams(glide=True, descend_within_m=2.0, corridor_half_m=0.75, squeeze_half_m=0.65,
+                                 level_climb_slope=0.2, level_climb_cap_m=3.5),
 }
 # Teachers measured by a probe recipe (benchmarks/recipes/probe_*.toml) and not adopted, kept
 # so that the probe's command runs again; not Table I rows. bba-glide-near follows contours
@@ -260,7 +280,7 @@ BBA_VARIANTS: dict[str, BbaParams] = {
 # but its students came nearer, not farther (twice the arrivals inside 0.6 m) and scored lower at
 # both evaluation seeds: td3-lstm 419.0 of 520 against 445.0, sac-lstm 418.7 against 432.7
 # (docs/agents.md, "The squeeze with the wide margin kept").
-PROBE_VARIANTS = ("bba-glide-near", "bba-glide-right", "bba-glide-roomy")
+PROBE_VARIANTS = ("bba-glide-near", "bba-glide-right", "bba-glide-roomy", "bba-glide-climb")
 
 
 VARIANT_SPEC = "a BBA_VARIANTS name or BASE@FIELD=VALUE[;FIELD=VALUE]"  # what variant_params reads
