@@ -202,14 +202,15 @@ def test_variant_specs_are_registry_names_or_field_changes():
         variant_params("bba-glide-late@follow_m=x")
 
 
-_GAP_SCENARIO = """
-name = "gap"
+_TANK_10M = """
 [tank]
 size_xy = [10.0, 10.0]
 floor_z = -1.5
 top_z = 4.5
 water_z = 0.0
-[[obstacle]]
+"""  # env1's tank, empty
+
+_GAP_SCENARIO = 'name = "gap"\n' + _TANK_10M + """[[obstacle]]
 kind = "box"
 center = [-2.875, 0.0, 1.5]
 size = [4.25, 0.2, 6.0]
@@ -263,6 +264,47 @@ def test_glide_squeeze_keeps_the_wide_margin_where_the_wide_corridor_fits():
     for seed in range(2):
         _, info, closest_m = _fly("bba-glide-squeeze", "env2", "water-air", seed)
         assert info["arrived"] and closest_m > floor_m + 0.05, (seed, closest_m)
+
+
+_BAND_SCENARIO = 'name = "band"\n' + _TANK_10M + """[[obstacle]]
+kind = "box"
+center = [0.0, 0.0, 1.61]
+size = [0.3, 6.0, 0.82]
+yaw_deg = 0.0
+[task.air-water]
+start = [-3.5, 0.0, 2.0]
+target = [3.5, 0.0, -1.0]
+[task.water-air]
+start = [3.5, 0.0, -1.0]
+target = [-3.5, 0.0, 2.0]
+"""
+
+
+def test_glide_climb_sees_a_top_that_the_level_leg_meets_unseen(tmp_path):
+    """A band in air across the way, its top 0.02 m above the start's altitude: between the hull's
+    bottom (0.045 m below the centre) and the LIDAR ring (0.075 m above), where no beam returns.
+    bba-glide-squeeze flies its air leg level and meets the top with every beam free the step
+    before ("outside the ring's plane"), in every trial; bba-glide-climb, the same BBA climbing
+    0.2 m per metre on the level leg, is 0.4 m higher over the band and arrives. It climbs no more
+    than 3.5 m over the target (plus the controller's overshoot)."""
+    from dataclasses import replace
+
+    from huauv_stack.companion.bba import BBA_VARIANTS
+    from huauv_stack.learn.evaluation import run_trial
+
+    assert BBA_VARIANTS["bba-glide-climb"] == replace(
+        BBA_VARIANTS["bba-glide-squeeze"], level_climb_slope=0.2, level_climb_cap_m=3.5)
+    path = tmp_path / "band.toml"
+    path.write_text(_BAND_SCENARIO)
+    for seed in range(2):
+        level = run_trial("bba-glide-squeeze", str(path), "air-water", seed, "ekf")
+        assert level.end == "contact (lidar), moving forward, outside the ring's plane", level.end
+        climb = run_trial("bba-glide-climb", str(path), "air-water", seed, "ekf")
+        assert climb.success, climb.end
+        traj = climb.trajectory_m
+        over_band = np.abs(traj[:, 0]) < 0.6
+        assert traj[over_band, 2].min() > 2.02 + 0.3
+        assert traj[:, 2].max() < -1.0 + 3.5 + 0.15
 
 
 def _sweep_module():
