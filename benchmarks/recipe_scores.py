@@ -160,7 +160,7 @@ def plot_scores(path: Path, sums: dict[str, list[int]], baseline: str | None, ti
         ax.hlines(statistics.fmean(values), i - 0.3, i + 0.3, color="k", lw=2)
     if baseline is not None:
         ax.axhline(statistics.fmean(sums[baseline]), color="C0", ls="--", lw=1, label=f"{baseline} mean")
-        ax.legend(loc="lower right", fontsize=8)
+        ax.legend(loc="best", fontsize=8)  # not over the lowest run
     ax.set_xticks(range(len(sums)), list(sums), rotation=20)
     ax.set_xlim(-0.6, len(sums) - 0.4)
     ax.set_ylabel(f"successes, sum over eval. seeds {', '.join(map(str, seeds))}")

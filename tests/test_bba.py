@@ -307,6 +307,28 @@ def test_glide_climb_sees_a_top_that_the_level_leg_meets_unseen(tmp_path):
         assert traj[:, 2].max() < -1.0 + 3.5 + 0.15
 
 
+@pytest.mark.parametrize("algo", ["td3-lstm", "sac-lstm"])
+def test_a_student_of_the_climbing_teacher_climbs_over_the_band_the_bundled_one_meets(tmp_path, algo):
+    """The climb probe's students (benchmarks/climb_probe/, seed 0; docs/agents.md, "A climbing
+    teacher") learned the climb from the observation alone: over the band of the test above they
+    pass at least 0.3 m above its top, where the bundled td3-lstm, a student of the level teacher,
+    meets it outside the ring's plane."""
+    from pathlib import Path
+
+    from huauv_stack.learn.evaluation import run_trial
+
+    path = tmp_path / "band.toml"
+    path.write_text(_BAND_SCENARIO)
+    root = Path(__file__).resolve().parents[1]
+    student = root / "benchmarks" / "climb_probe" / algo / "seed_0" / "policies" / "episode_00150.npz"
+    climb = run_trial(str(student), str(path), "air-water", 0, "ekf")
+    assert climb.success, climb.end
+    traj = climb.trajectory_m
+    assert traj[np.abs(traj[:, 0]) < 0.6, 2].min() > 2.02 + 0.3
+    level = run_trial("bundled:td3-lstm", str(path), "air-water", 0, "ekf")
+    assert level.end == "contact (lidar), moving forward, outside the ring's plane", level.end
+
+
 def _sweep_module():
     """benchmarks/bba_descent_sweep.py as a module (benchmarks/ is not a package)."""
     import importlib.util
