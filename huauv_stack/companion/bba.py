@@ -85,9 +85,9 @@ class BbaParams:
     # glide only: on the level leg in air, climb this many metres per metre flown forward, up to
     # level_climb_cap_m above the target. A planar ring flown level cannot see a structure whose
     # top is between the hull's bottom (0.045 m below the centre) and the ring (0.075 m above):
-    # the leading edge meets the hull unseen. Climbing at slope s, the ring saw that top
-    # 0.12 / s m before the edge (0.6 m at 0.2), while it still stood above the ring
-    # (docs/navigation.md, "bba-glide-climb"); 0: level, as before
+    # the leading edge meets the hull unseen. Climbing at slope s, any top the hull will meet
+    # was above the ring, its face in view, until 0.12 / s m before the edge: 0.6 m at 0.2,
+    # beyond the 0.5 m collision range (docs/navigation.md, "bba-glide-climb"); 0: level
     level_climb_slope: float = 0.0
     level_climb_cap_m: float = math.inf
 
@@ -280,6 +280,9 @@ BBA_VARIANTS: dict[str, BbaParams] = {
 # but its students came nearer, not farther (twice the arrivals inside 0.6 m) and scored lower at
 # both evaluation seeds: td3-lstm 419.0 of 520 against 445.0, sac-lstm 418.7 against 432.7
 # (docs/agents.md, "The squeeze with the wide margin kept").
+# bba-glide-climb (session 22) flies 222 and 220 of 240 at evaluation seeds 0 and 1 against
+# bba-glide-squeeze's 216 and 211, but its students scored 444.7 (td3-lstm) and 447.7 (sac-lstm) of
+# 520 against 453.0 and 440.0 (docs/agents.md, "A climbing teacher").
 PROBE_VARIANTS = ("bba-glide-near", "bba-glide-right", "bba-glide-roomy", "bba-glide-climb")
 
 
