@@ -266,6 +266,7 @@ def test_glide_squeeze_keeps_the_wide_margin_where_the_wide_corridor_fits():
         assert info["arrived"] and closest_m > floor_m + 0.05, (seed, closest_m)
 
 
+_BAND_TOP_M = 1.2 + 0.82  # the band's top: 0.02 m above the air-water start
 _BAND_SCENARIO = 'name = "band"\n' + _TANK_10M + """[[obstacle]]
 kind = "box"
 center = [0.0, 0.0, 1.61]
@@ -280,7 +281,18 @@ target = [-3.5, 0.0, 2.0]
 """
 
 
-def test_glide_climb_sees_a_top_that_the_level_leg_meets_unseen(tmp_path):
+@pytest.fixture(scope="module")
+def band_path(tmp_path_factory):
+    path = tmp_path_factory.mktemp("band") / "band.toml"
+    path.write_text(_BAND_SCENARIO)
+    return str(path)
+
+
+def _over_band_min_z_m(traj: np.ndarray) -> float:
+    return float(traj[np.abs(traj[:, 0]) < 0.6, 2].min())
+
+
+def test_glide_climb_sees_a_top_that_the_level_leg_meets_unseen(band_path):
     """A band in air across the way, its top 0.02 m above the start's altitude: between the hull's
     bottom (0.045 m below the centre) and the LIDAR ring (0.075 m above), where no beam returns.
     bba-glide-squeeze flies its air leg level and meets the top with every beam free the step
@@ -294,38 +306,36 @@ def test_glide_climb_sees_a_top_that_the_level_leg_meets_unseen(tmp_path):
 
     assert BBA_VARIANTS["bba-glide-climb"] == replace(
         BBA_VARIANTS["bba-glide-squeeze"], level_climb_slope=0.2, level_climb_cap_m=3.5)
-    path = tmp_path / "band.toml"
-    path.write_text(_BAND_SCENARIO)
     for seed in range(2):
-        level = run_trial("bba-glide-squeeze", str(path), "air-water", seed, "ekf")
+        level = run_trial("bba-glide-squeeze", band_path, "air-water", seed, "ekf")
         assert level.end == "contact (lidar), moving forward, outside the ring's plane", level.end
-        climb = run_trial("bba-glide-climb", str(path), "air-water", seed, "ekf")
+        climb = run_trial("bba-glide-climb", band_path, "air-water", seed, "ekf")
         assert climb.success, climb.end
-        traj = climb.trajectory_m
-        over_band = np.abs(traj[:, 0]) < 0.6
-        assert traj[over_band, 2].min() > 2.02 + 0.3
-        assert traj[:, 2].max() < -1.0 + 3.5 + 0.15
+        assert _over_band_min_z_m(climb.trajectory_m) > _BAND_TOP_M + 0.3
+        assert climb.trajectory_m[:, 2].max() < -1.0 + 3.5 + 0.15
 
 
 @pytest.mark.parametrize("algo", ["td3-lstm", "sac-lstm"])
-def test_a_student_of_the_climbing_teacher_climbs_over_the_band_the_bundled_one_meets(tmp_path, algo):
+def test_a_student_of_the_climbing_teacher_climbs_over_the_band(band_path, algo):
     """The climb probe's students (benchmarks/climb_probe/, seed 0; docs/agents.md, "A climbing
     teacher") learned the climb from the observation alone: over the band of the test above they
-    pass at least 0.3 m above its top, where the bundled td3-lstm, a student of the level teacher,
-    meets it outside the ring's plane."""
+    pass at least 0.3 m above its top."""
     from pathlib import Path
 
     from huauv_stack.learn.evaluation import run_trial
 
-    path = tmp_path / "band.toml"
-    path.write_text(_BAND_SCENARIO)
     root = Path(__file__).resolve().parents[1]
     student = root / "benchmarks" / "climb_probe" / algo / "seed_0" / "policies" / "episode_00150.npz"
-    climb = run_trial(str(student), str(path), "air-water", 0, "ekf")
+    climb = run_trial(str(student), band_path, "air-water", 0, "ekf")
     assert climb.success, climb.end
-    traj = climb.trajectory_m
-    assert traj[np.abs(traj[:, 0]) < 0.6, 2].min() > 2.02 + 0.3
-    level = run_trial("bundled:td3-lstm", str(path), "air-water", 0, "ekf")
+    assert _over_band_min_z_m(climb.trajectory_m) > _BAND_TOP_M + 0.3
+
+
+def test_the_bundled_td3_lstm_meets_the_band_outside_the_rings_plane(band_path):
+    """The bundled td3-lstm, a student of the level teacher, meets that band's top unseen."""
+    from huauv_stack.learn.evaluation import run_trial
+
+    level = run_trial("bundled:td3-lstm", band_path, "air-water", 0, "ekf")
     assert level.end == "contact (lidar), moving forward, outside the ring's plane", level.end
 
 

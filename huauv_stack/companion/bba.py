@@ -137,7 +137,7 @@ class BBA:
         forward, yaw_change = 0.0, float(np.clip(p.yaw_gain * heading_err, -ob.MAX_YAW_STEP_RAD, ob.MAX_YAW_STEP_RAD))
         if move_horizontally and horiz > 0.05:
             forward, yaw_change = self._horizontal(ranges, self._angles[sensor], heading_err, horiz)
-            if level and sensor == "lidar" and -dz < p.level_climb_cap_m:
+            if level and sensor == "lidar":
                 vertical = p.level_climb_slope * forward  # a slope: no climb while turning in place
             # over the last metre, slow with the distance left: the vehicle (which now makes its
             # full 0.25 m/s in water too) stops at the target instead of past it
@@ -158,15 +158,15 @@ class BBA:
         return ob.unscale_command(cmd).astype(np.float32)
 
     def _glide(self, dz: float, horiz: float) -> tuple[float, bool, bool]:
-        """(vertical speed in m/s, whether to move horizontally, whether this is the level leg)
-        of the glide variant."""
+        """(vertical speed in m/s, whether to move horizontally, whether this is the level leg
+        below level_climb_cap_m over the target, where the climb applies) of the glide variant."""
         p, vmax = self.p, ob.MAX_VERTICAL_MPS
         if dz > p.climb_first_m:
             return vmax, False, False
         if horiz <= p.over_target_m:
             return float(np.clip(p.vertical_gain * dz, -vmax, vmax)), False, False
         if dz < -p.above_target_m and horiz > p.descend_within_m:
-            return 0.0, True, True
+            return 0.0, True, -dz < p.level_climb_cap_m
         aim = dz + p.above_target_m if dz < -p.above_target_m else dz
         return float(np.clip(aim * ob.MAX_FORWARD_MPS / (horiz - p.over_target_m), -vmax, vmax)), True, False
 
