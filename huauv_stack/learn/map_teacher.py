@@ -1,0 +1,241 @@
+"""A training-only demonstrator that knows the map: the scenario's geometry and the vehicle's true
+pose (learning by cheating, Chen et al. 2019). It never flies the vehicle: the students it
+teaches read the 26-d observation only, as every policy does (docs/agents.md, "A teacher that
+knows the map").
+
+Why: every BBA teacher reads the same ranges its students read, so a copy is at best as good as
+it, and the best of them flies 86.7 % of the test suite (docs/navigation.md). Its misses are
+limits of what a planar ring shows: structure tops between the hull and the ring, dead ends it
+turns back from, gaps it cannot judge. A teacher that plans over the map has none of these.
+
+How: a 3-D grid of the tank (0.25 m voxels). Each voxel's clearance is its centre's distance
+to the nearest obstacle or tank face; voxels with less than `min_clearance_m` are closed. The
+cost of a metre through a voxel grows as its clearance falls below `wide_clearance_m`, and is
+`water_cost` times higher under water (the sonar sees 90 deg against the LIDAR's 270: a student
+sees less there). Dijkstra from the target gives every open voxel its cost-to-go; the teacher
+looks `lookahead_m` down the steepest descent of that field and steers for that point.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from controllers.rotation import wrap_pi
+from huauv_stack.companion import observation as ob
+from sim.generator import _sdf
+from sim.scenario import Scenario
+
+
+@dataclass(frozen=True)
+class MapTeacherParams:
+    voxel_m: float = 0.25
+    min_clearance_m: float = 0.65  # closed below: the collision range is 0.5 m
+    wide_clearance_m: float = 1.1  # no extra cost above this clearance
+    near_cost: float = 4.0  # extra cost per metre at min_clearance_m (linear to 0 at wide_clearance_m)
+    water_cost: float = 4.0  # cost factor of a metre under water
+    # under water, no turn where the clearance is below this: the sonar's 90 deg cone swept
+    # in place reads whatever stands beside the vehicle (a range under 0.5 m ends the task)
+    water_turn_clearance_m: float = 1.0
+    lookahead_m: float = 1.0
+    align_full_deg: float = 25.0  # full forward speed within this heading error
+    align_zero_deg: float = 60.0  # none beyond this
+    yaw_gain: float = 1.0
+    approach_gain_ps: float = 0.8  # speed at most this x the distance left, per axis (1/s)
+    vertical_only_ratio: float = 0.35  # below this horizontal share of the aim, no forward or turn
+
+
+@dataclass(frozen=True)
+class TeacherPose:
+    """What the map teacher reads beyond the observation: true pose, target and scenario."""
+
+    scenario: Scenario
+    position_m: tuple[float, float, float]  # world ENU
+    yaw_rad: float  # world, from +x, counter-clockwise
+    target_m: tuple[float, float, float]
+
+
+class _Grid:
+    """Voxel centres of a tank and each one's clearance (m) to the obstacles and the tank."""
+
+    def __init__(self, scn: Scenario, voxel_m: float) -> None:
+        t = scn.tank
+        hx, hy = t.half_xy
+        self.voxel_m = voxel_m
+        self.lo = np.array([-hx, -hy, t.floor_z])
+        self.axes = [np.arange(-hx + voxel_m / 2, hx, voxel_m), np.arange(-hy + voxel_m / 2, hy, voxel_m),
+                     np.arange(t.floor_z + voxel_m / 2, t.top_z, voxel_m)]
+        self.shape = tuple(len(a) for a in self.axes)
+        g = np.stack(np.meshgrid(*self.axes, indexing="ij"), axis=-1).reshape(-1, 3)
+        clr = np.minimum.reduce([hx - np.abs(g[:, 0]), hy - np.abs(g[:, 1]), g[:, 2] - t.floor_z, t.top_z - g[:, 2]])
+        for obstacle in scn.obstacles:
+            clr = np.minimum(clr, _sdf(obstacle, g))
+        self.centres = g
+        self.clearance = clr
+        self.water = g[:, 2] < t.water_z
+
+    def index(self, p) -> tuple[int, int, int]:
+        ijk = np.floor((np.asarray(p, float) - self.lo) / self.voxel_m).astype(int)
+        return tuple(int(np.clip(ijk[i], 0, self.shape[i] - 1)) for i in range(3))
+
+    def flat(self, ijk) -> int:
+        return int(np.ravel_multi_index(ijk, self.shape))
+
+
+_OFFSETS = np.array([(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1) if (i, j, k) != (0, 0, 0)])
+
+
+class _Field:
+    """Cost-to-go to one target over the open voxels of a grid (inf where closed or cut off)."""
+
+    def __init__(self, grid: _Grid, target_m, p: MapTeacherParams) -> None:
+        self.grid = grid
+        n = len(grid.clearance)
+        open_ = grid.clearance >= p.min_clearance_m
+        span = max(p.wide_clearance_m - p.min_clearance_m, 1e-6)
+        cost = 1.0 + p.near_cost * np.clip((p.wide_clearance_m - grid.clearance) / span, 0.0, 1.0)
+        cost = cost * np.where(grid.water, p.water_cost, 1.0)
+        idx = np.arange(n).reshape(grid.shape)
+        rows, cols, w = [], [], []
+        for off in _OFFSETS[: len(_OFFSETS) // 2]:  # each undirected edge once
+            src = idx[tuple(slice(max(0, -o), grid.shape[a] - max(0, o)) for a, o in enumerate(off))].ravel()
+            dst = idx[tuple(slice(max(0, o), grid.shape[a] - max(0, -o)) for a, o in enumerate(off))].ravel()
+            keep = open_[src] & open_[dst]
+            src, dst = src[keep], dst[keep]
+            rows.append(src)
+            cols.append(dst)
+            w.append(0.5 * (cost[src] + cost[dst]) * grid.voxel_m * float(np.linalg.norm(off)))
+        # a virtual node n: the target, joined to every open voxel within 0.45 m of it (the
+        # arrival sphere is 0.5 m), so that a target nearer a structure than min_clearance_m is
+        # still reached
+        tgt = np.asarray(target_m, float)
+        d = np.linalg.norm(grid.centres - tgt, axis=1)
+        near = np.flatnonzero(open_ & (d < 0.45))
+        if near.size == 0:
+            near = np.flatnonzero(open_ & (d < 0.45 + 2 * grid.voxel_m))
+        rows.append(np.full(near.size, n))
+        cols.append(near)
+        w.append(d[near] + 1e-6)
+        graph = coo_matrix((np.concatenate(w), (np.concatenate(rows), np.concatenate(cols))), shape=(n + 1, n + 1))
+        self.togo = dijkstra(graph.tocsr(), directed=False, indices=n)[:n]
+        self.target = tgt
+
+    def descend(self, flat: int, steps: int) -> int:
+        """The voxel `steps` moves down the steepest descent of the cost-to-go from `flat`."""
+        g = self.grid
+        ijk = np.array(np.unravel_index(flat, g.shape))
+        for _ in range(steps):
+            nb = ijk + _OFFSETS
+            ok = np.all((nb >= 0) & (nb < np.array(g.shape)), axis=1)
+            nb = nb[ok]
+            vals = self.togo[np.ravel_multi_index(nb.T, g.shape)]
+            best = int(np.argmin(vals))
+            if not vals[best] < self.togo[np.ravel_multi_index(ijk, g.shape)]:
+                break
+            ijk = nb[best]
+        return int(np.ravel_multi_index(ijk, g.shape))
+
+
+class MapTeacher:
+    """`act(obs, pose)` returns policy units in [-1, 1], as a BBA's `act` does."""
+
+    name = "map"
+
+    def __init__(self, params: MapTeacherParams = MapTeacherParams(), max_fields: int = 64) -> None:
+        self.p = params
+        self._grids: dict[int, _Grid] = {}
+        self._fields: dict[tuple, _Field] = {}
+        self._max_fields = max_fields
+
+    def reset(self) -> None:  # memoryless: the field is a function of the map and target
+        pass
+
+    def _field(self, scn: Scenario, target_m) -> _Field:
+        key = (id(scn), tuple(round(float(v), 4) for v in target_m))
+        f = self._fields.get(key)
+        if f is None:
+            grid = self._grids.get(id(scn))
+            if grid is None:
+                grid = self._grids[id(scn)] = _Grid(scn, self.p.voxel_m)
+            if len(self._fields) >= self._max_fields:
+                self._fields.pop(next(iter(self._fields)))
+            f = self._fields[key] = _Field(grid, target_m, self.p)
+        return f
+
+    def aim_m(self, pose: TeacherPose) -> np.ndarray:
+        """The point the teacher steers for (world m)."""
+        p = self.p
+        pos, tgt = np.asarray(pose.position_m, float), np.asarray(pose.target_m, float)
+        field = self._field(pose.scenario, tgt)
+        g = field.grid
+        here = g.flat(g.index(pos))
+        if not np.isfinite(field.togo[here]):
+            # in a closed voxel (nearer a structure than min_clearance_m): the nearest open one
+            # with a way to the target, within a metre
+            # with a way to the target within a metre, straight above or below where there is
+            # one (a vertical move needs no turn)
+            d = np.linalg.norm(g.centres - pos, axis=1)
+            cand = np.flatnonzero(np.isfinite(field.togo) & (d < 1.0))
+            if cand.size == 0:
+                return tgt
+            column = cand[np.hypot(*(g.centres[cand, :2] - pos[:2]).T) < g.voxel_m]
+            if column.size:
+                return g.centres[int(column[np.argmin(field.togo[column])])]
+            return g.centres[int(cand[np.argmin(d[cand])])]
+        steps = max(1, int(round(p.lookahead_m / g.voxel_m)))
+        ahead = field.descend(here, steps)
+        aim = g.centres[ahead]
+        if float(np.linalg.norm(tgt - pos)) < p.lookahead_m or float(np.linalg.norm(aim - tgt)) < g.voxel_m:
+            aim = tgt
+        return aim
+
+    def clearance_m(self, pose: TeacherPose) -> float:
+        """The clearance of the vehicle's voxel (m)."""
+        g = self._field(pose.scenario, pose.target_m).grid
+        return float(g.clearance[g.flat(g.index(pose.position_m))])
+
+    def act(self, obs: np.ndarray, pose: TeacherPose) -> np.ndarray:
+        p = self.p
+        pos = np.asarray(pose.position_m, float)
+        aim = self.aim_m(pose)
+        d = aim - pos
+        horiz = float(math.hypot(d[0], d[1]))
+        dist = float(np.linalg.norm(d))
+        tgt_left = np.asarray(pose.target_m, float) - pos
+        vmax, fmax = ob.MAX_VERTICAL_MPS, ob.MAX_FORWARD_MPS
+        if dist < 1e-6:
+            return ob.unscale_command(ob.VelocityCommand(forward_mps=0.0, vertical_mps=0.0, yaw_change_rad=0.0)).astype(np.float32)
+        if horiz < p.vertical_only_ratio * dist:
+            # a vertical move: no turn, which would sweep the ranges for nothing
+            vertical = float(np.clip(p.approach_gain_ps * d[2] * 2.0, -vmax, vmax))
+            cmd = ob.VelocityCommand(forward_mps=0.0, vertical_mps=vertical, yaw_change_rad=0.0)
+            return ob.unscale_command(cmd).astype(np.float32)
+        err = wrap_pi(math.atan2(d[1], d[0]) - pose.yaw_rad)
+        yaw = float(np.clip(p.yaw_gain * err, -ob.MAX_YAW_STEP_RAD, ob.MAX_YAW_STEP_RAD))
+        if pos[2] < pose.scenario.tank.water_z and self.clearance_m(pose) < p.water_turn_clearance_m:
+            yaw = 0.0
+        full, zero = math.radians(p.align_full_deg), math.radians(p.align_zero_deg)
+        align = float(np.clip((zero - abs(err)) / (zero - full), 0.0, 1.0))
+        # the fastest speed along the aim that keeps both axes within their limits
+        scale = min(fmax / horiz, vmax / abs(d[2])) if abs(d[2]) > 1e-9 else fmax / horiz
+        forward = min(scale * horiz * align, p.approach_gain_ps * float(math.hypot(tgt_left[0], tgt_left[1])) + 0.02)
+        vertical = float(np.clip(scale * d[2], -vmax, vmax))
+        if abs(tgt_left[2]) < 1.0:
+            vertical = float(np.clip(vertical, -p.approach_gain_ps * abs(tgt_left[2]) - 0.02,
+                                     p.approach_gain_ps * abs(tgt_left[2]) + 0.02))
+        cmd = ob.VelocityCommand(forward_mps=float(forward), vertical_mps=vertical, yaw_change_rad=yaw)
+        return ob.unscale_command(cmd).astype(np.float32)
+
+
+def teacher_pose(env, info: dict) -> TeacherPose:
+    """The map teacher's input at this step of a huauv/Nav-v0 env (true pose, from the sim)."""
+    from controllers.rotation import yaw_of_quat
+
+    u = env.unwrapped
+    pos = info["position_m"]
+    return TeacherPose(u.scenario, (float(pos[0]), float(pos[1]), float(pos[2])),
+                       float(yaw_of_quat(u.sim.d.qpos[3:7])), tuple(float(v) for v in info["target_m"]))
