@@ -34,7 +34,7 @@ scenarios), never from an evaluation scenario.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -43,8 +43,11 @@ from controllers.rotation import wrap_pi
 from huauv_stack.companion import observation as ob
 from huauv_stack.companion.bba import BBA, BBA_VARIANTS, NavContext, make_bba
 from huauv_stack.learn.agents.common import BC_NORMS, require_at_least
+from huauv_stack.learn.env import nav_context
+from huauv_stack.learn.map_teacher import MapTeacher, TeacherPose, teacher_pose
 
-DEMONSTRATORS = tuple(BBA_VARIANTS)  # every variant name in companion/bba.py
+MAP_TEACHER = "map"  # huauv_stack/learn/map_teacher.py: plans over the scenario's map, training only
+DEMONSTRATORS = (*BBA_VARIANTS, MAP_TEACHER)  # every variant name in companion/bba.py, and the map teacher
 
 
 @dataclass(frozen=True)
@@ -78,6 +81,9 @@ class ImitationConfig:
         require_at_least(self, 0, "bc_steps", "bc_steps_per_episode", "rotation_beams")
         if self.bc_loss not in BC_NORMS:
             raise ValueError(f"bc_loss must be one of {BC_NORMS}, got {self.bc_loss!r}")
+        if self.demonstrator == MAP_TEACHER and self.heading_jitter_rad > 0.0:
+            raise ValueError("heading_jitter_rad needs an observation-only demonstrator: the map teacher "
+                             "reads the true pose, which a moved heading error does not change")
         if not 0.0 <= self.heading_jitter_rad <= math.pi:
             raise ValueError(f"heading_jitter_rad must be in [0, pi], got {self.heading_jitter_rad}")
         for k in ("action_noise", "bc_weight", "q_weight"):
@@ -95,10 +101,16 @@ class ImitationConfig:
         return self.heading_jitter_rad > 0.0 or self.rotation_beams > 0
 
 
-def make_demonstrator(name: str) -> BBA:
+def make_demonstrator(name: str) -> BBA | MapTeacher:
     if name not in DEMONSTRATORS:
         raise ValueError(f"demonstrator must be one of {DEMONSTRATORS}, got {name!r}")
-    return make_bba(name)
+    return MapTeacher() if name == MAP_TEACHER else make_bba(name)
+
+
+def demonstrator_input(expert: BBA | MapTeacher, env, info: dict) -> NavContext | TeacherPose:
+    """What `expert.act` reads beside the observation at this step of a huauv/Nav-v0 env: a BBA
+    the vehicle's own facts (NavContext), the map teacher the true pose (TeacherPose)."""
+    return teacher_pose(env, info) if isinstance(expert, MapTeacher) else nav_context(env, info)
 
 
 def noisy(action: np.ndarray, std: float, rng: np.random.Generator) -> np.ndarray:
@@ -111,7 +123,8 @@ COPY_EPISODE_OFFSET = 1 << 40  # episode ids of relabelled copies: the source ep
 COPY_STREAM = 11  # last word of the copies' RNG seed
 
 
-def relabelled_copies(demonstrator: BBA, states: list[tuple[np.ndarray, NavContext]], imit: ImitationConfig,
+def relabelled_copies(demonstrator: BBA | MapTeacher, states: list[tuple[np.ndarray, NavContext | TeacherPose]],
+                      imit: ImitationConfig,
                       seed: int, episode: int) -> list[tuple[np.ndarray, np.ndarray]]:
     """(observation, label) copies of one episode's labelled states, each labelled with the
     demonstrator's fresh answer for the copy: with `heading_jitter_rad`, one per state with its
@@ -139,8 +152,21 @@ def relabelled_copies(demonstrator: BBA, states: list[tuple[np.ndarray, NavConte
             k = int(rng.integers(1, imit.rotation_beams + 1)) * (1 if rng.random() < 0.5 else -1)
             turned = rotated(obs, ctx.range_sensor, k)
             demonstrator.reset()
-            out.append((turned, demonstrator.act(turned, ctx)))
+            out.append((turned, demonstrator.act(turned, _turned(ctx, k))))
     return out
+
+
+def _beam_spacing_rad(sensor: str) -> float:
+    ang = beam_angles_rad(sensor)
+    return float(ang[-1] - ang[0]) / (len(ang) - 1)
+
+
+def _turned(ctx: NavContext | TeacherPose, beams: int) -> NavContext | TeacherPose:
+    """The demonstrator's input after a yaw in place by `beams` beam spacings (positive: left):
+    a BBA's is the same, the map teacher's pose turns with the vehicle."""
+    if isinstance(ctx, TeacherPose):
+        return replace(ctx, yaw_rad=ctx.yaw_rad + beams * _beam_spacing_rad(ctx.range_sensor))
+    return ctx
 
 
 def rotated(obs: np.ndarray, sensor: str, beams: int) -> np.ndarray:
@@ -148,8 +174,7 @@ def rotated(obs: np.ndarray, sensor: str, beams: int) -> np.ndarray:
     the ranges move `beams` places toward the right end of the ring (beam angles increase to the
     left), the beams that come in at the ring's edge repeat its last reading, and the heading
     error falls by the same angle (wrapped). Distance and elevation are unchanged."""
-    ang = beam_angles_rad(sensor)
-    spacing = float(ang[-1] - ang[0]) / (len(ang) - 1)
+    spacing = _beam_spacing_rad(sensor)
     out = np.array(obs, np.float32, copy=True)
     r = np.asarray(obs[: ob.N_RANGES], np.float32)
     idx = np.clip(np.arange(ob.N_RANGES) + beams, 0, ob.N_RANGES - 1)

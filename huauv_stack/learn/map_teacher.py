@@ -57,6 +57,7 @@ class TeacherPose:
     position_m: tuple[float, float, float]  # world ENU
     yaw_rad: float  # world, from +x, counter-clockwise
     target_m: tuple[float, float, float]
+    range_sensor: str  # "lidar" or "sonar": the rotated views of the relabelled copies need it
 
 
 class _Grid:
@@ -145,25 +146,29 @@ class MapTeacher:
 
     name = "map"
 
-    def __init__(self, params: MapTeacherParams = MapTeacherParams(), max_fields: int = 64) -> None:
+    def __init__(self, params: MapTeacherParams = MapTeacherParams(), cached: int = 16) -> None:
         self.p = params
+        # the last `cached` grids and fields (a training run draws among 201 scenarios; a big
+        # tank's grid is about 200k voxels)
         self._grids: dict[int, _Grid] = {}
         self._fields: dict[tuple, _Field] = {}
-        self._max_fields = max_fields
+        self._cached = cached
 
     def reset(self) -> None:  # memoryless: the field is a function of the map and target
         pass
 
     def _field(self, scn: Scenario, target_m) -> _Field:
         key = (id(scn), tuple(round(float(v), 4) for v in target_m))
-        f = self._fields.get(key)
+        f = self._fields.pop(key, None)
         if f is None:
-            grid = self._grids.get(id(scn))
-            if grid is None:
-                grid = self._grids[id(scn)] = _Grid(scn, self.p.voxel_m)
-            if len(self._fields) >= self._max_fields:
-                self._fields.pop(next(iter(self._fields)))
-            f = self._fields[key] = _Field(grid, target_m, self.p)
+            grid = self._grids.pop(id(scn), None) or _Grid(scn, self.p.voxel_m)
+            self._grids[id(scn)] = grid
+            if len(self._grids) > self._cached:
+                self._grids.pop(next(iter(self._grids)))
+            f = _Field(grid, target_m, self.p)
+        self._fields[key] = f  # most recent last
+        if len(self._fields) > self._cached:
+            self._fields.pop(next(iter(self._fields)))
         return f
 
     def aim_m(self, pose: TeacherPose) -> np.ndarray:
@@ -208,7 +213,8 @@ class MapTeacher:
         tgt_left = np.asarray(pose.target_m, float) - pos
         vmax, fmax = ob.MAX_VERTICAL_MPS, ob.MAX_FORWARD_MPS
         if dist < 1e-6:
-            return ob.unscale_command(ob.VelocityCommand(forward_mps=0.0, vertical_mps=0.0, yaw_change_rad=0.0)).astype(np.float32)
+            hold = ob.VelocityCommand(forward_mps=0.0, vertical_mps=0.0, yaw_change_rad=0.0)
+            return ob.unscale_command(hold).astype(np.float32)
         if horiz < p.vertical_only_ratio * dist:
             # a vertical move: no turn, which would sweep the ranges for nothing
             vertical = float(np.clip(p.approach_gain_ps * d[2] * 2.0, -vmax, vmax))
@@ -238,4 +244,5 @@ def teacher_pose(env, info: dict) -> TeacherPose:
     u = env.unwrapped
     pos = info["position_m"]
     return TeacherPose(u.scenario, (float(pos[0]), float(pos[1]), float(pos[2])),
-                       float(yaw_of_quat(u.sim.d.qpos[3:7])), tuple(float(v) for v in info["target_m"]))
+                       float(yaw_of_quat(u.sim.d.qpos[3:7])), tuple(float(v) for v in info["target_m"]),
+                       info["range_sensor"])

@@ -42,10 +42,10 @@ from huauv_stack.learn.agents.common import (
     package_versions,
     torch_load,
 )
-from huauv_stack.learn.env import nav_context
 from huauv_stack.learn.imitation import (
     COPY_EPISODE_OFFSET,
     ImitationConfig,
+    demonstrator_input,
     make_demonstrator,
     noisy,
     relabelled_copies,
@@ -121,7 +121,7 @@ def prefill_with_demonstrations(env, buffer: ReplayBuffer, episodes: int, seed: 
         expert.reset()
         t, terminated, truncated, states = 0, False, False, []
         while not (terminated or truncated):
-            ctx = nav_context(env, info)
+            ctx = demonstrator_input(expert, env, info)
             label = expert.act(obs, ctx)
             action = noisy(label, imitation.action_noise, noise_rng)
             next_obs, reward, terminated, truncated, info = env.step(action)
@@ -131,19 +131,19 @@ def prefill_with_demonstrations(env, buffer: ReplayBuffer, episodes: int, seed: 
                 if imitation.copies:
                     states.append((obs, ctx))
             obs, t = next_obs, t + 1
-        add_relabelled_copies(labelled, imitation, states, seed, ep)
+        add_relabelled_copies(labelled, imitation, states, seed, ep, expert)
         steps += t
     return steps
 
 
 def add_relabelled_copies(labelled: ReplayBuffer | None, imit: ImitationConfig, states: list, seed: int,
-                          episode: int) -> None:
+                          episode: int, expert=None) -> None:
     """After an episode: its labelled states' relabelled copies (imitation.relabelled_copies), as
     one run of consecutive steps of their own episode id, so that the episode's own windows stay
     whole."""
     if labelled is None or not imit.copies or not states:
         return
-    copies = relabelled_copies(make_demonstrator(imit.demonstrator), states, imit, seed, episode)
+    copies = relabelled_copies(expert or make_demonstrator(imit.demonstrator), states, imit, seed, episode)
     for t, (obs, label) in enumerate(copies):
         labelled.add(obs, label, 0.0, obs, False, COPY_EPISODE_OFFSET + episode, t)
 
@@ -344,7 +344,7 @@ def train(
             terminated = truncated = False
             while not (terminated or truncated):
                 action = agent.act(obs, global_step, explore=True)
-                ctx = nav_context(env, info) if expert is not None else None
+                ctx = demonstrator_input(expert, env, info) if expert is not None else None
                 label = expert.act(obs, ctx) if expert is not None else None
                 next_obs, reward, terminated, truncated, info = env.step(action)
                 buffer.add(obs, action, reward, next_obs, terminated, episode, t)
@@ -362,7 +362,7 @@ def train(
                 global_step += 1
                 if global_step > cfg.start_steps:
                     logs = agent.update(buffer, global_step) or logs
-            add_relabelled_copies(labelled, imit, states, spec.seed, episode)
+            add_relabelled_copies(labelled, imit, states, spec.seed, episode, expert)
             for _ in range(imit.bc_steps_per_episode if labelled is not None and len(labelled) else 0):
                 agent.bc_step()
             ep_s = time.perf_counter() - t_ep
