@@ -28,22 +28,18 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from huauv_stack.learn.evaluation import TRIAL_SEED_STRIDE, fly_trial, trial_env, trial_map  # noqa: E402
-from huauv_stack.learn.map_teacher import MapTeacher, MapTeacherParams, teacher_pose  # noqa: E402
+from huauv_stack.learn.map_teacher import MAP_TEACHERS, MapTeacher, MapTeacherParams, teacher_pose  # noqa: E402
 
 TASKS = ("air-water", "water-air")
 _TEACHERS: dict = {}
 
 
-def _params(changes: tuple[tuple[str, float], ...]) -> MapTeacherParams:
-    return dataclasses.replace(MapTeacherParams(), **dict(changes))
-
-
 def fly(job) -> dict:
-    scenario, task, trial_seed, changes = job
+    scenario, task, trial_seed, name, changes = job
     env = trial_env(scenario, task, "ekf")
-    teacher = _TEACHERS.get(changes)
+    teacher = _TEACHERS.get((name, changes))
     if teacher is None:
-        teacher = _TEACHERS[changes] = MapTeacher(_params(changes))
+        teacher = _TEACHERS[(name, changes)] = MapTeacher(dataclasses.replace(MAP_TEACHERS[name], **dict(changes)))
     flight = fly_trial(env, lambda obs, info: teacher.act(obs, teacher_pose(env, info)), trial_seed)
     info = flight.info
     return {"scenario": Path(scenario).stem, "task": task, "trial_seed": trial_seed, "arrived": bool(info["arrived"]),
@@ -63,8 +59,17 @@ def summary(results: list[dict]) -> dict:
             "closest_range_m_median": round(float(np.median([r["closest_range_m"] for r in results])), 3)}
 
 
-def _changes(items: list[str]) -> tuple[tuple[str, float], ...]:
-    names = {f.name for f in dataclasses.fields(MapTeacherParams)}
+def _value(kind, text: str):
+    if kind in (bool, "bool"):
+        if text.lower() not in ("true", "false"):
+            raise ValueError(text)
+        return text.lower() == "true"
+    return text if kind in (str, "str") else float(text)
+
+
+def _changes(items: list[str]) -> tuple[tuple[str, object], ...]:
+    kinds = {f.name: f.type for f in dataclasses.fields(MapTeacherParams)}
+    names = set(kinds)
     out = []
     for item in items:
         name, eq, value = item.partition("=")
@@ -72,9 +77,9 @@ def _changes(items: list[str]) -> tuple[tuple[str, float], ...]:
             fields = ", ".join(sorted(names))
             raise SystemExit(f"--set {item!r}: not FIELD=VALUE of a MapTeacherParams field ({fields})")
         try:
-            out.append((name, float(value)))
+            out.append((name, _value(kinds[name], value)))
         except ValueError:
-            raise SystemExit(f"--set {item!r}: {value!r} is not a number") from None
+            raise SystemExit(f"--set {item!r}: {value!r} is not a {kinds[name]}") from None
     return tuple(out)
 
 
@@ -86,8 +91,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--trials", type=int, default=10, help="trials per task with --scenario")
     ap.add_argument("--trials-per-scenario", type=int, default=1, help="trials per scenario and task with --suite")
     ap.add_argument("--seed", type=int, default=0, help="evaluation seed")
+    ap.add_argument("--teacher", default="map", choices=tuple(MAP_TEACHERS), help="the map teacher (default map)")
     ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
-                    help="a MapTeacherParams number field changed (repeatable)")
+                    help="a MapTeacherParams field changed (repeatable)")
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--list-misses", action="store_true", help="print each missed trial")
     ap.add_argument("--json", type=Path, default=None)
@@ -102,13 +108,14 @@ def main(argv: list[str] | None = None) -> int:
         files, per = [args.scenario], args.trials
     if per < 1:
         raise SystemExit("trials must be >= 1")
-    jobs = [(f, t, args.seed * TRIAL_SEED_STRIDE + i, changes) for f in files for t in TASKS for i in range(per)]
+    jobs = [(f, t, args.seed * TRIAL_SEED_STRIDE + i, args.teacher, changes)
+            for f in files for t in TASKS for i in range(per)]
     t0 = time.perf_counter()
     with trial_map(args.workers) as run:
         results = list(run(fly, jobs))
-    out = {"where": args.suite or args.scenario, "seed": args.seed, "set": dict(changes),
+    out = {"teacher": args.teacher, "where": args.suite or args.scenario, "seed": args.seed, "set": dict(changes),
            **summary(results), "wall_s": round(time.perf_counter() - t0, 1)}
-    print(f"map teacher {dict(changes) or ''} on {out['where']} (evaluation seed {args.seed}, EKF): "
+    print(f"{args.teacher} {dict(changes) or ''} on {out['where']} (evaluation seed {args.seed}, EKF): "
           f"{out['successes']}/{out['trials']}, {out['wall_s']} s")
     for task, row in out["by_task"].items():
         print(f"  {task}: {row['successes']}/{row['trials']}, mission time {row['mission_s_mean']} s")

@@ -44,10 +44,11 @@ from huauv_stack.companion import observation as ob
 from huauv_stack.companion.bba import BBA, BBA_VARIANTS, NavContext, make_bba
 from huauv_stack.learn.agents.common import BC_NORMS, require_at_least
 from huauv_stack.learn.env import nav_context
-from huauv_stack.learn.map_teacher import MapTeacher, TeacherPose, teacher_pose
+from huauv_stack.learn.map_teacher import MAP_TEACHERS, MapTeacher, TeacherPose, teacher_pose
 
-MAP_TEACHER = "map"  # huauv_stack/learn/map_teacher.py: plans over the scenario's map, training only
-DEMONSTRATORS = (*BBA_VARIANTS, MAP_TEACHER)  # every variant name in companion/bba.py, and the map teacher
+# every variant name in companion/bba.py, and the map teachers (huauv_stack/learn/map_teacher.py:
+# they plan over the scenario's map, in training only)
+DEMONSTRATORS = (*BBA_VARIANTS, *MAP_TEACHERS)
 
 
 @dataclass(frozen=True)
@@ -81,7 +82,7 @@ class ImitationConfig:
         require_at_least(self, 0, "bc_steps", "bc_steps_per_episode", "rotation_beams")
         if self.bc_loss not in BC_NORMS:
             raise ValueError(f"bc_loss must be one of {BC_NORMS}, got {self.bc_loss!r}")
-        if self.demonstrator == MAP_TEACHER and self.heading_jitter_rad > 0.0:
+        if self.demonstrator in MAP_TEACHERS and self.heading_jitter_rad > 0.0:
             raise ValueError("heading_jitter_rad needs an observation-only demonstrator: the map teacher "
                              "reads the true pose, which a moved heading error does not change")
         if not 0.0 <= self.heading_jitter_rad <= math.pi:
@@ -104,7 +105,7 @@ class ImitationConfig:
 def make_demonstrator(name: str) -> BBA | MapTeacher:
     if name not in DEMONSTRATORS:
         raise ValueError(f"demonstrator must be one of {DEMONSTRATORS}, got {name!r}")
-    return MapTeacher() if name == MAP_TEACHER else make_bba(name)
+    return MapTeacher(MAP_TEACHERS[name]) if name in MAP_TEACHERS else make_bba(name)
 
 
 def demonstrator_input(expert: BBA | MapTeacher, env, info: dict) -> NavContext | TeacherPose:

@@ -47,6 +47,22 @@ class MapTeacherParams:
     yaw_gain: float = 1.0
     approach_gain_ps: float = 0.8  # speed at most this x the distance left, per axis (1/s)
     vertical_only_ratio: float = 0.35  # below this horizontal share of the aim, no forward or turn
+    # what its students can see (map-level): a ring of ranges in the horizontal plane shows what
+    # is ahead, not what is below. Farther than descent_radius_m from the target (horizontally),
+    # a move down costs descent_cost times as much; with water_horizontal_only, water_cost is paid
+    # only by moves with a horizontal part (the sonar sees ahead, the target's column is clear);
+    # in air, on a level aim beyond descent_radius_m, climb air_climb_slope m per metre forward
+    # while less than air_climb_cap_m above the target (bba-glide-climb's rule, so that the ring
+    # sees the tops ahead: docs/navigation.md)
+    # how the lookahead walks down the field: "greedy" (the neighbour with the least cost-to-go,
+    # the map teacher of session 23's first runs) or "bellman" (least move cost + cost-to-go:
+    # needed where moves cost more one way than the other, as descent_cost makes them)
+    lookahead_rule: str = "greedy"
+    descent_radius_m: float = math.inf
+    descent_cost: float = 1.0
+    water_horizontal_only: bool = False
+    air_climb_slope: float = 0.0
+    air_climb_cap_m: float = math.inf
 
 
 @dataclass(frozen=True)
@@ -95,25 +111,28 @@ class _Field:
 
     def __init__(self, grid: _Grid, target_m, p: MapTeacherParams) -> None:
         self.grid = grid
+        self.p = p
         n = len(grid.clearance)
-        open_ = grid.clearance >= p.min_clearance_m
+        self.open = open_ = grid.clearance >= p.min_clearance_m
         span = max(p.wide_clearance_m - p.min_clearance_m, 1e-6)
-        cost = 1.0 + p.near_cost * np.clip((p.wide_clearance_m - grid.clearance) / span, 0.0, 1.0)
-        cost = cost * np.where(grid.water, p.water_cost, 1.0)
+        self.near = 1.0 + p.near_cost * np.clip((p.wide_clearance_m - grid.clearance) / span, 0.0, 1.0)
+        tgt = np.asarray(target_m, float)
+        self.target = tgt
+        self.far = np.hypot(grid.centres[:, 0] - tgt[0], grid.centres[:, 1] - tgt[1]) > p.descent_radius_m
         idx = np.arange(n).reshape(grid.shape)
         rows, cols, w = [], [], []
-        for off in _OFFSETS[: len(_OFFSETS) // 2]:  # each undirected edge once
+        for off in _OFFSETS:
             src = idx[tuple(slice(max(0, -o), grid.shape[a] - max(0, o)) for a, o in enumerate(off))].ravel()
             dst = idx[tuple(slice(max(0, o), grid.shape[a] - max(0, -o)) for a, o in enumerate(off))].ravel()
             keep = open_[src] & open_[dst]
             src, dst = src[keep], dst[keep]
-            rows.append(src)
-            cols.append(dst)
-            w.append(0.5 * (cost[src] + cost[dst]) * grid.voxel_m * float(np.linalg.norm(off)))
+            # Dijkstra runs from the target, so each move src -> dst is the edge dst -> src
+            rows.append(dst)
+            cols.append(src)
+            w.append(self.move_cost(src, off))
         # a virtual node n: the target, joined to every open voxel within 0.45 m of it (the
         # arrival sphere is 0.5 m), so that a target nearer a structure than min_clearance_m is
         # still reached
-        tgt = np.asarray(target_m, float)
         d = np.linalg.norm(grid.centres - tgt, axis=1)
         near = np.flatnonzero(open_ & (d < 0.45))
         if near.size == 0:
@@ -122,23 +141,43 @@ class _Field:
         cols.append(near)
         w.append(d[near] + 1e-6)
         graph = coo_matrix((np.concatenate(w), (np.concatenate(rows), np.concatenate(cols))), shape=(n + 1, n + 1))
-        self.togo = dijkstra(graph.tocsr(), directed=False, indices=n)[:n]
-        self.target = tgt
+        self.togo = dijkstra(graph.tocsr(), directed=True, indices=n)[:n]
+
+    def move_cost(self, src: np.ndarray, off) -> np.ndarray:
+        """The cost of the move by voxel offset `off` from each voxel of `src` (flat indices)."""
+        g, p = self.grid, self.p
+        off = np.asarray(off)
+        dst = np.ravel_multi_index(tuple(np.array(np.unravel_index(src, g.shape)) + off[:, None]), g.shape)
+        wet = bool(off[0] != 0 or off[1] != 0) or not p.water_horizontal_only
+        factor = [self.near[v] * np.where(g.water[v] & wet, p.water_cost, 1.0) for v in (src, dst)]
+        cost = 0.5 * (factor[0] + factor[1]) * g.voxel_m * float(np.linalg.norm(off))
+        if off[2] < 0 and p.descent_cost != 1.0:
+            cost = cost * np.where(self.far[src], p.descent_cost, 1.0)
+        return cost
 
     def descend(self, flat: int, steps: int) -> int:
-        """The voxel `steps` moves down the steepest descent of the cost-to-go from `flat`."""
+        """The voxel `steps` moves down the cost-to-go from `flat`, each move the one that the
+        field's own Bellman equation takes (least move cost + cost-to-go after it); it stops
+        where no move lowers the cost-to-go (beside the target)."""
         g = self.grid
-        ijk = np.array(np.unravel_index(flat, g.shape))
+        shape = np.array(g.shape)
+        here = flat
         for _ in range(steps):
+            ijk = np.array(np.unravel_index(here, g.shape))
             nb = ijk + _OFFSETS
-            ok = np.all((nb >= 0) & (nb < np.array(g.shape)), axis=1)
-            nb = nb[ok]
-            vals = self.togo[np.ravel_multi_index(nb.T, g.shape)]
-            best = int(np.argmin(vals))
-            if not vals[best] < self.togo[np.ravel_multi_index(ijk, g.shape)]:
+            ok = np.all((nb >= 0) & (nb < shape), axis=1)
+            flats = np.ravel_multi_index(tuple(nb[ok].T), g.shape)
+            if self.p.lookahead_rule == "bellman":
+                totals = np.array([self.togo[v] + float(self.move_cost(np.array([here]), off)[0])
+                                   if self.open[v] else np.inf for off, v in zip(_OFFSETS[ok], flats, strict=True)])
+            else:
+                totals = self.togo[flats]
+            best = int(np.argmin(totals))
+            v = int(flats[best])
+            if not np.isfinite(totals[best]) or not self.togo[v] < self.togo[here]:
                 break
-            ijk = nb[best]
-        return int(np.ravel_multi_index(ijk, g.shape))
+            here = v
+        return int(here)
 
 
 class MapTeacher:
@@ -147,6 +186,8 @@ class MapTeacher:
     name = "map"
 
     def __init__(self, params: MapTeacherParams = MapTeacherParams(), cached: int = 16) -> None:
+        if params.lookahead_rule not in ("greedy", "bellman"):
+            raise ValueError(f"lookahead_rule must be 'greedy' or 'bellman', got {params.lookahead_rule!r}")
         self.p = params
         # the last `cached` grids and fields (a training run draws among 201 scenarios; a big
         # tank's grid is about 200k voxels)
@@ -233,8 +274,26 @@ class MapTeacher:
         if abs(tgt_left[2]) < 1.0:
             vertical = float(np.clip(vertical, -p.approach_gain_ps * abs(tgt_left[2]) - 0.02,
                                      p.approach_gain_ps * abs(tgt_left[2]) + 0.02))
+        level = abs(d[2]) < 0.1 * horiz
+        far = float(math.hypot(tgt_left[0], tgt_left[1])) > p.descent_radius_m
+        if p.air_climb_slope > 0.0 and level and far and pos[2] >= pose.scenario.tank.water_z \
+                and -tgt_left[2] < p.air_climb_cap_m:
+            vertical = p.air_climb_slope * forward
         cmd = ob.VelocityCommand(forward_mps=float(forward), vertical_mps=vertical, yaw_change_rad=yaw)
         return ob.unscale_command(cmd).astype(np.float32)
+
+
+# The map teachers a demonstrator name can give (imitation.DEMONSTRATORS).
+MAP_TEACHERS: dict[str, MapTeacherParams] = {
+    # session 23's first: the cheapest path at 0.65-1.1 m off every face, water 4 times dearer
+    "map": MapTeacherParams(),
+    # what its students can see: bba-glide-late's profile (no descent until within 2 m of the
+    # target, straight down through the water, bba-glide-climb's climb on the level air leg)
+    # with the map's way round, 0.7-1.4 m off every face
+    "map-level": MapTeacherParams(min_clearance_m=0.7, wide_clearance_m=1.4, lookahead_rule="bellman",
+                                  descent_radius_m=2.0, descent_cost=8.0, water_horizontal_only=True,
+                                  air_climb_slope=0.2, air_climb_cap_m=3.5),
+}
 
 
 def teacher_pose(env, info: dict) -> TeacherPose:
