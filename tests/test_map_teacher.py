@@ -127,3 +127,20 @@ def test_demonstrations_of_the_map_teacher_are_labelled_with_its_answers():
 def test_params_are_frozen():
     with pytest.raises(AttributeError):
         MapTeacherParams().voxel_m = 0.5
+
+
+def test_map_level_descends_only_near_the_target_and_crosses_the_surface_over_it():
+    """map-level flies what a ring of ranges shows: in env1's air-to-water task it loses no height
+    until within descent_radius_m (2 m) of the target, and it is in the water only over it."""
+    from huauv_stack.learn.map_teacher import MAP_TEACHERS
+
+    env = NavEnv(scenario="env1", task="air-water", mode="eval", localization="ekf", wind=True)
+    t = MapTeacher(MAP_TEACHERS["map-level"])
+    flight = fly_trial(env, lambda obs, info: t.act(obs, teacher_pose(env, info)), 0)
+    assert flight.info["arrived"], flight.end
+    traj = np.array(flight.trajectory_m)
+    target = np.asarray(env.scenario.task("air-water").target)
+    horiz = np.hypot(traj[:, 0] - target[0], traj[:, 1] - target[1])
+    far = horiz > 2.2
+    assert traj[far, 2].min() > traj[0, 2] - 0.1  # no height lost far from the target
+    assert horiz[traj[:, 2] < 0.0].max() < 0.6  # under water only over the target
