@@ -157,19 +157,27 @@ class _Field:
 
     def descend(self, flat: int, steps: int) -> int:
         """The voxel `steps` moves down the cost-to-go from `flat`, each move the one that the
-        field's own Bellman equation takes (least move cost + cost-to-go after it); it stops
-        where no move lowers the cost-to-go (beside the target)."""
-        g = self.grid
+        field's own Bellman equation takes (least move cost + cost-to-go after it; "greedy":
+        the neighbour of least cost-to-go); it stops where no move lowers the cost-to-go
+        (beside the target)."""
+        g, p = self.grid, self.p
         shape = np.array(g.shape)
+        norms = np.linalg.norm(_OFFSETS, axis=1) * g.voxel_m
+        wet = (_OFFSETS[:, 0] != 0) | (_OFFSETS[:, 1] != 0) | (not p.water_horizontal_only)
+        down = _OFFSETS[:, 2] < 0
         here = flat
         for _ in range(steps):
-            ijk = np.array(np.unravel_index(here, g.shape))
-            nb = ijk + _OFFSETS
+            nb = np.array(np.unravel_index(here, g.shape)) + _OFFSETS
             ok = np.all((nb >= 0) & (nb < shape), axis=1)
             flats = np.ravel_multi_index(tuple(nb[ok].T), g.shape)
-            if self.p.lookahead_rule == "bellman":
-                totals = np.array([self.togo[v] + float(self.move_cost(np.array([here]), off)[0])
-                                   if self.open[v] else np.inf for off, v in zip(_OFFSETS[ok], flats, strict=True)])
+            if p.lookahead_rule == "bellman":
+                w = wet[ok]
+                f_here = self.near[here] * np.where(g.water[here] & w, p.water_cost, 1.0)
+                f_nb = self.near[flats] * np.where(g.water[flats] & w, p.water_cost, 1.0)
+                cost = 0.5 * (f_here + f_nb) * norms[ok]
+                if self.far[here]:
+                    cost = np.where(down[ok], cost * p.descent_cost, cost)
+                totals = np.where(self.open[flats], self.togo[flats] + cost, np.inf)
             else:
                 totals = self.togo[flats]
             best = int(np.argmin(totals))
