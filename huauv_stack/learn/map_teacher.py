@@ -13,7 +13,12 @@ to the nearest obstacle or tank face; voxels with less than `min_clearance_m` ar
 cost of a metre through a voxel grows as its clearance falls below `wide_clearance_m`, and is
 `water_cost` times higher under water (the sonar sees 90 deg against the LIDAR's 270: a student
 sees less there). Dijkstra from the target gives every open voxel its cost-to-go; the teacher
-looks `lookahead_m` down the steepest descent of that field and steers for that point.
+looks `lookahead_m` down that field and steers for that point.
+
+Two teachers (MAP_TEACHERS): `map` takes the cheapest way, gliding down from the start; its
+students copied its speed and met what their ranges do not show (tops below the ring, the water
+ahead of the sonar). `map-level` keeps the map's way round and flies a profile its students can
+see: level (climbing a little) until near the target, then down through the water over it.
 """
 
 from __future__ import annotations
