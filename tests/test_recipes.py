@@ -77,6 +77,7 @@ def test_every_bundled_student_was_taught_by_the_recipes_demonstrator(algo):
     ("probe_map_single.toml", "bundled_single.toml", "map", ("td3-lstm", "sac-lstm")),
     ("probe_map.toml", "bundled.toml", "map", ALL),
     ("probe_map_level_single.toml", "bundled_single.toml", "map-level", ("td3-lstm", "sac-lstm")),
+    ("probe_map_level.toml", "bundled.toml", "map-level", ALL),
 ])
 def test_a_probe_recipe_is_its_bundled_recipe_but_its_demonstrator(name, base_name, teacher, algos):
     base = _read_config_file(str(RECIPES / base_name))
