@@ -152,7 +152,8 @@ def suite_of_seed(seed: int) -> str | None:
 # --- vectorised signed distances (the same formulas as sim/scenario.py's, for (N, 3) points) ----
 
 
-def _sdf(ob: Obstacle, p: np.ndarray) -> np.ndarray:
+def signed_distances_m(ob: Obstacle, p: np.ndarray) -> np.ndarray:
+    """The obstacle's signed distance (m, negative inside) at each of the (N, 3) points p."""
     if isinstance(ob, Cylinder):
         radial = np.hypot(p[:, 0] - ob.center[0], p[:, 1] - ob.center[1]) - ob.radius
         axial = np.maximum(ob.z[0] - p[:, 2], p[:, 2] - ob.z[1])
@@ -210,7 +211,7 @@ def crosses_segment(ob: Obstacle, a, b, samples: int = 400) -> bool:
     """Whether the straight segment a -> b passes through the obstacle."""
     a, b = np.asarray(a, float), np.asarray(b, float)
     pts = a + np.linspace(0.0, 1.0, samples)[:, None] * (b - a)
-    return bool(_sdf(ob, pts).min() < 0.0)
+    return bool(signed_distances_m(ob, pts).min() < 0.0)
 
 
 # --- reachability on a voxel grid --------------------------------------------------------------
@@ -242,7 +243,7 @@ class _FreeSpace:
             if sub[0].size == 0:
                 continue
             pts = np.stack([g.ravel() for g in sub], axis=1)
-            free[sl] &= (_sdf(ob, pts) >= m).reshape(sub[0].shape)
+            free[sl] &= (signed_distances_m(ob, pts) >= m).reshape(sub[0].shape)
         return free
 
     def occupied(self, obs: list[Obstacle], inflate_m: float) -> np.ndarray:
@@ -255,7 +256,7 @@ class _FreeSpace:
             if sub[0].size == 0:
                 continue
             pts = np.stack([g.ravel() for g in sub], axis=1)
-            occ[sl] |= (_sdf(ob, pts) < inflate_m).reshape(sub[0].shape)
+            occ[sl] |= (signed_distances_m(ob, pts) < inflate_m).reshape(sub[0].shape)
         return occ
 
     def _labels_near(self, labels: np.ndarray, p, radius: float = 0.4) -> set[int]:

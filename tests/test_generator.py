@@ -16,11 +16,11 @@ from sim.generator import (
     FEATURES,
     PAPER_TANK,
     SUITES,
-    _sdf,
     crosses_segment,
     generate,
     generate_scenario,
     reachable,
+    signed_distances_m,
     suite_of_seed,
     suite_scenarios,
 )
@@ -152,7 +152,7 @@ def test_vectorised_distances_match_the_schema_ones():
     pts = rng.uniform(-4, 4, (500, 3))
     for o in obs:
         want = np.array([o.signed_distance(p) for p in pts])
-        assert np.allclose(_sdf(o, pts), want, atol=1e-9)
+        assert np.allclose(signed_distances_m(o, pts), want, atol=1e-9)
 
 
 def test_reachability_sees_a_wall_that_closes_the_tank():

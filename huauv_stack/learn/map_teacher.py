@@ -32,7 +32,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from controllers.rotation import wrap_pi
 from huauv_stack.companion import observation as ob
-from sim.generator import _sdf
+from sim.generator import signed_distances_m  # the scenario's own obstacle shapes
 from sim.scenario import Scenario
 
 
@@ -52,6 +52,10 @@ class MapTeacherParams:
     yaw_gain: float = 1.0
     approach_gain_ps: float = 0.8  # speed at most this x the distance left, per axis (1/s)
     vertical_only_ratio: float = 0.35  # below this horizontal share of the aim, no forward or turn
+    # how the lookahead walks down the field: "greedy" (the neighbour with the least cost-to-go,
+    # the map teacher of session 23's first runs) or "bellman" (least move cost + cost-to-go:
+    # needed where moves cost more one way than the other, as descent_cost makes them)
+    lookahead_rule: str = "greedy"
     # what its students can see (map-level): a ring of ranges in the horizontal plane shows what
     # is ahead, not what is below. Farther than descent_radius_m from the target (horizontally),
     # a move down costs descent_cost times as much; with water_horizontal_only, water_cost is paid
@@ -59,10 +63,6 @@ class MapTeacherParams:
     # in air, on a level aim beyond descent_radius_m, climb air_climb_slope m per metre forward
     # while less than air_climb_cap_m above the target (bba-glide-climb's rule, so that the ring
     # sees the tops ahead: docs/navigation.md)
-    # how the lookahead walks down the field: "greedy" (the neighbour with the least cost-to-go,
-    # the map teacher of session 23's first runs) or "bellman" (least move cost + cost-to-go:
-    # needed where moves cost more one way than the other, as descent_cost makes them)
-    lookahead_rule: str = "greedy"
     descent_radius_m: float = math.inf
     descent_cost: float = 1.0
     water_horizontal_only: bool = False
@@ -95,7 +95,7 @@ class _Grid:
         g = np.stack(np.meshgrid(*self.axes, indexing="ij"), axis=-1).reshape(-1, 3)
         clr = np.minimum.reduce([hx - np.abs(g[:, 0]), hy - np.abs(g[:, 1]), g[:, 2] - t.floor_z, t.top_z - g[:, 2]])
         for obstacle in scn.obstacles:
-            clr = np.minimum(clr, _sdf(obstacle, g))
+            clr = np.minimum(clr, signed_distances_m(obstacle, g))
         self.centres = g
         self.clearance = clr
         self.water = g[:, 2] < t.water_z
@@ -233,10 +233,9 @@ class MapTeacher:
         g = field.grid
         here = g.flat(g.index(pos))
         if not np.isfinite(field.togo[here]):
-            # in a closed voxel (nearer a structure than min_clearance_m): the nearest open one
-            # with a way to the target, within a metre
-            # with a way to the target within a metre, straight above or below where there is
-            # one (a vertical move needs no turn)
+            # in a closed voxel (nearer a structure than min_clearance_m): the open voxel with a
+            # way to the target within a metre, straight above or below where there is one (a
+            # vertical move needs no turn), else the nearest
             d = np.linalg.norm(g.centres - pos, axis=1)
             cand = np.flatnonzero(np.isfinite(field.togo) & (d < 1.0))
             if cand.size == 0:
