@@ -125,8 +125,7 @@ COPY_STREAM = 11  # last word of the copies' RNG seed
 
 
 def relabelled_copies(demonstrator: BBA | MapTeacher, states: list[tuple[np.ndarray, NavContext | TeacherPose]],
-                      imit: ImitationConfig,
-                      seed: int, episode: int) -> list[tuple[np.ndarray, np.ndarray]]:
+                      imit: ImitationConfig, seed: int, episode: int) -> list[tuple[np.ndarray, np.ndarray]]:
     """(observation, label) copies of one episode's labelled states, each labelled with the
     demonstrator's fresh answer for the copy: with `heading_jitter_rad`, one per state with its
     heading error moved by U(-j, j) (wrapped); with `rotation_beams` K, one per state as seen

@@ -82,10 +82,11 @@ class TeacherPose:
 
 
 class _Grid:
-    """Voxel centres of a tank and each one's clearance (m) to the obstacles and the tank."""
+    """Voxel centres of a tank, each one's clearance (m) to the obstacles and the tank, and what
+    the teacher's params make of it: open or closed, and the near-face cost factor."""
 
-    def __init__(self, scn: Scenario, voxel_m: float) -> None:
-        t = scn.tank
+    def __init__(self, scn: Scenario, p: MapTeacherParams) -> None:
+        t, voxel_m = scn.tank, p.voxel_m
         hx, hy = t.half_xy
         self.voxel_m = voxel_m
         self.lo = np.array([-hx, -hy, t.floor_z])
@@ -99,6 +100,9 @@ class _Grid:
         self.centres = g
         self.clearance = clr
         self.water = g[:, 2] < t.water_z
+        self.open = clr >= p.min_clearance_m
+        span = max(p.wide_clearance_m - p.min_clearance_m, 1e-6)
+        self.near = 1.0 + p.near_cost * np.clip((p.wide_clearance_m - clr) / span, 0.0, 1.0)
 
     def index(self, p) -> tuple[int, int, int]:
         ijk = np.floor((np.asarray(p, float) - self.lo) / self.voxel_m).astype(int)
@@ -118,71 +122,59 @@ class _Field:
         self.grid = grid
         self.p = p
         n = len(grid.clearance)
-        self.open = open_ = grid.clearance >= p.min_clearance_m
-        span = max(p.wide_clearance_m - p.min_clearance_m, 1e-6)
-        self.near = 1.0 + p.near_cost * np.clip((p.wide_clearance_m - grid.clearance) / span, 0.0, 1.0)
         tgt = np.asarray(target_m, float)
-        self.target = tgt
         self.far = np.hypot(grid.centres[:, 0] - tgt[0], grid.centres[:, 1] - tgt[1]) > p.descent_radius_m
         idx = np.arange(n).reshape(grid.shape)
         rows, cols, w = [], [], []
         for off in _OFFSETS:
             src = idx[tuple(slice(max(0, -o), grid.shape[a] - max(0, o)) for a, o in enumerate(off))].ravel()
             dst = idx[tuple(slice(max(0, o), grid.shape[a] - max(0, -o)) for a, o in enumerate(off))].ravel()
-            keep = open_[src] & open_[dst]
+            keep = grid.open[src] & grid.open[dst]
             src, dst = src[keep], dst[keep]
             # Dijkstra runs from the target, so each move src -> dst is the edge dst -> src
             rows.append(dst)
             cols.append(src)
-            w.append(self.move_cost(src, off))
+            w.append(self.move_costs(src, dst, off[None, :]))
         # a virtual node n: the target, joined to every open voxel within 0.45 m of it (the
         # arrival sphere is 0.5 m), so that a target nearer a structure than min_clearance_m is
         # still reached
         d = np.linalg.norm(grid.centres - tgt, axis=1)
-        near = np.flatnonzero(open_ & (d < 0.45))
+        near = np.flatnonzero(grid.open & (d < 0.45))
         if near.size == 0:
-            near = np.flatnonzero(open_ & (d < 0.45 + 2 * grid.voxel_m))
+            near = np.flatnonzero(grid.open & (d < 0.45 + 2 * grid.voxel_m))
         rows.append(np.full(near.size, n))
         cols.append(near)
         w.append(d[near] + 1e-6)
         graph = coo_matrix((np.concatenate(w), (np.concatenate(rows), np.concatenate(cols))), shape=(n + 1, n + 1))
         self.togo = dijkstra(graph.tocsr(), directed=True, indices=n)[:n]
 
-    def move_cost(self, src: np.ndarray, off) -> np.ndarray:
-        """The cost of the move by voxel offset `off` from each voxel of `src` (flat indices)."""
+    def move_costs(self, src: np.ndarray, dst: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+        """The cost of each move src -> dst (flat indices) by its voxel offset (rows of `offsets`,
+        or one row for all): its length times the mean of both ends' near-face and water factors
+        (water for moves with a horizontal part only, with water_horizontal_only), times
+        descent_cost for a move down from farther than descent_radius_m."""
         g, p = self.grid, self.p
-        off = np.asarray(off)
-        dst = np.ravel_multi_index(tuple(np.array(np.unravel_index(src, g.shape)) + off[:, None]), g.shape)
-        wet = bool(off[0] != 0 or off[1] != 0) or not p.water_horizontal_only
-        factor = [self.near[v] * np.where(g.water[v] & wet, p.water_cost, 1.0) for v in (src, dst)]
-        cost = 0.5 * (factor[0] + factor[1]) * g.voxel_m * float(np.linalg.norm(off))
-        if off[2] < 0 and p.descent_cost != 1.0:
-            cost = cost * np.where(self.far[src], p.descent_cost, 1.0)
-        return cost
+        wet = (offsets[:, 0] != 0) | (offsets[:, 1] != 0) | (not p.water_horizontal_only)
+        f_src = g.near[src] * np.where(g.water[src] & wet, p.water_cost, 1.0)
+        f_dst = g.near[dst] * np.where(g.water[dst] & wet, p.water_cost, 1.0)
+        cost = 0.5 * (f_src + f_dst) * g.voxel_m * np.linalg.norm(offsets, axis=1)
+        return np.where((offsets[:, 2] < 0) & self.far[src], cost * p.descent_cost, cost)
 
     def descend(self, flat: int, steps: int) -> int:
         """The voxel `steps` moves down the cost-to-go from `flat`, each move the one that the
         field's own Bellman equation takes (least move cost + cost-to-go after it; "greedy":
         the neighbour of least cost-to-go); it stops where no move lowers the cost-to-go
         (beside the target)."""
-        g, p = self.grid, self.p
+        g = self.grid
         shape = np.array(g.shape)
-        norms = np.linalg.norm(_OFFSETS, axis=1) * g.voxel_m
-        wet = (_OFFSETS[:, 0] != 0) | (_OFFSETS[:, 1] != 0) | (not p.water_horizontal_only)
-        down = _OFFSETS[:, 2] < 0
         here = flat
         for _ in range(steps):
             nb = np.array(np.unravel_index(here, g.shape)) + _OFFSETS
             ok = np.all((nb >= 0) & (nb < shape), axis=1)
             flats = np.ravel_multi_index(tuple(nb[ok].T), g.shape)
-            if p.lookahead_rule == "bellman":
-                w = wet[ok]
-                f_here = self.near[here] * np.where(g.water[here] & w, p.water_cost, 1.0)
-                f_nb = self.near[flats] * np.where(g.water[flats] & w, p.water_cost, 1.0)
-                cost = 0.5 * (f_here + f_nb) * norms[ok]
-                if self.far[here]:
-                    cost = np.where(down[ok], cost * p.descent_cost, cost)
-                totals = np.where(self.open[flats], self.togo[flats] + cost, np.inf)
+            if self.p.lookahead_rule == "bellman":
+                cost = self.move_costs(np.full(flats.shape, here), flats, _OFFSETS[ok])
+                totals = np.where(g.open[flats], self.togo[flats] + cost, np.inf)
             else:
                 totals = self.togo[flats]
             best = int(np.argmin(totals))
@@ -215,7 +207,7 @@ class MapTeacher:
         key = (id(scn), tuple(round(float(v), 4) for v in target_m))
         f = self._fields.pop(key, None)
         if f is None:
-            grid = self._grids.pop(id(scn), None) or _Grid(scn, self.p.voxel_m)
+            grid = self._grids.pop(id(scn), None) or _Grid(scn, self.p)
             self._grids[id(scn)] = grid
             if len(self._grids) > self._cached:
                 self._grids.pop(next(iter(self._grids)))
@@ -225,13 +217,9 @@ class MapTeacher:
             self._fields.pop(next(iter(self._fields)))
         return f
 
-    def aim_m(self, pose: TeacherPose) -> np.ndarray:
-        """The point the teacher steers for (world m)."""
-        p = self.p
-        pos, tgt = np.asarray(pose.position_m, float), np.asarray(pose.target_m, float)
-        field = self._field(pose.scenario, tgt)
-        g = field.grid
-        here = g.flat(g.index(pos))
+    def _aim_m(self, field: _Field, pos: np.ndarray, tgt: np.ndarray, here: int) -> np.ndarray:
+        """The point the teacher steers for (world m) from voxel `here` at pos."""
+        p, g = self.p, field.grid
         if not np.isfinite(field.togo[here]):
             # in a closed voxel (nearer a structure than min_clearance_m): the open voxel with a
             # way to the target within a metre, straight above or below where there is one (a
@@ -251,19 +239,15 @@ class MapTeacher:
             aim = tgt
         return aim
 
-    def clearance_m(self, pose: TeacherPose) -> float:
-        """The clearance of the vehicle's voxel (m)."""
-        g = self._field(pose.scenario, pose.target_m).grid
-        return float(g.clearance[g.flat(g.index(pose.position_m))])
-
     def act(self, obs: np.ndarray, pose: TeacherPose) -> np.ndarray:
         p = self.p
-        pos = np.asarray(pose.position_m, float)
-        aim = self.aim_m(pose)
-        d = aim - pos
+        pos, tgt = np.asarray(pose.position_m, float), np.asarray(pose.target_m, float)
+        field = self._field(pose.scenario, tgt)
+        here = field.grid.flat(field.grid.index(pos))
+        d = self._aim_m(field, pos, tgt, here) - pos
         horiz = float(math.hypot(d[0], d[1]))
         dist = float(np.linalg.norm(d))
-        tgt_left = np.asarray(pose.target_m, float) - pos
+        tgt_left = tgt - pos
         vmax, fmax = ob.MAX_VERTICAL_MPS, ob.MAX_FORWARD_MPS
         if dist < 1e-6:
             hold = ob.VelocityCommand(forward_mps=0.0, vertical_mps=0.0, yaw_change_rad=0.0)
@@ -275,7 +259,7 @@ class MapTeacher:
             return ob.unscale_command(cmd).astype(np.float32)
         err = wrap_pi(math.atan2(d[1], d[0]) - pose.yaw_rad)
         yaw = float(np.clip(p.yaw_gain * err, -ob.MAX_YAW_STEP_RAD, ob.MAX_YAW_STEP_RAD))
-        if pos[2] < pose.scenario.tank.water_z and self.clearance_m(pose) < p.water_turn_clearance_m:
+        if pos[2] < pose.scenario.tank.water_z and field.grid.clearance[here] < p.water_turn_clearance_m:
             yaw = 0.0
         full, zero = math.radians(p.align_full_deg), math.radians(p.align_zero_deg)
         align = float(np.clip((zero - abs(err)) / (zero - full), 0.0, 1.0))

@@ -137,13 +137,13 @@ def prefill_with_demonstrations(env, buffer: ReplayBuffer, episodes: int, seed: 
 
 
 def add_relabelled_copies(labelled: ReplayBuffer | None, imit: ImitationConfig, states: list, seed: int,
-                          episode: int, expert=None) -> None:
+                          episode: int, expert) -> None:
     """After an episode: its labelled states' relabelled copies (imitation.relabelled_copies), as
     one run of consecutive steps of their own episode id, so that the episode's own windows stay
     whole."""
     if labelled is None or not imit.copies or not states:
         return
-    copies = relabelled_copies(expert or make_demonstrator(imit.demonstrator), states, imit, seed, episode)
+    copies = relabelled_copies(expert, states, imit, seed, episode)
     for t, (obs, label) in enumerate(copies):
         labelled.add(obs, label, 0.0, obs, False, COPY_EPISODE_OFFSET + episode, t)
 
