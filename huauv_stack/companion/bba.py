@@ -90,6 +90,11 @@ class BbaParams:
     # beyond the 0.5 m collision range (docs/navigation.md, "bba-glide-climb"); 0: level
     level_climb_slope: float = 0.0
     level_climb_cap_m: float = math.inf
+    # glide only: the half width of the corridor whose free length ahead sets the forward speed,
+    # when narrower than the corridor the direction was chosen in. A return beside the way (a
+    # riser passed at 0.8 m) is inside a 0.75 m corridor ahead, so the speed drops to a crawl
+    # though no forward motion brings it under the collision range; 0: the chosen corridor's
+    room_half_m: float = 0.0
 
 
 class BBA:
@@ -221,6 +226,8 @@ class BBA:
         # full speed within align_deg - 10 deg of the wanted direction, none beyond align_deg + 10
         align = float(np.clip((math.radians(p.align_deg + 10.0) - abs(direction)) / math.radians(20.0), 0.0, 1.0))
         # full speed with follow_m + 0.3 m free ahead, none with follow_m - 0.3 m
+        if 0.0 < p.room_half_m < half_width_m:
+            half_width_m = p.room_half_m
         free = _free_length(r, ang, 0.0, half_width_m)
         room = float(np.clip((free - p.follow_m + 0.3) / 0.6, 0.0, 1.0))
         return ob.MAX_FORWARD_MPS * align * room, yaw
@@ -267,6 +274,17 @@ BBA_VARIANTS: dict[str, BbaParams] = {
     # --trials-per-scenario 3)
     "bba-glide-climb": BbaParams(glide=True, descend_within_m=2.0, corridor_half_m=0.75, squeeze_half_m=0.65,
                                  level_climb_slope=0.2, level_climb_cap_m=3.5),
+    # a probe (session 24): bba-glide-climb without its crawls. Its speed was set by the free length
+    # in the 0.75 m corridor, which holds a riser passed 0.8 m off (in env1 it took every other
+    # step at a stop), and full speed needed the heading within 15 deg of the way. Here the speed
+    # reads a 0.6 m corridor and full speed is within 35 deg. Validation (3 trials a scenario, of
+    # 240, evaluation seed 0): 223 against bba-glide-climb's 222; env1 A-W 25.14 s against 29.78
+    # (benchmarks/bba_descent_sweep.py --base bba-glide-climb --set room_half_m=0.6 --param
+    # align_deg --values 25,45 --trials-per-scenario 3: 220 and 26.08 s at 25 deg). Gliding from
+    # farther out is faster still and loses on validation: 212 at 3 m, 179 from the start
+    # (--param descend_within_m --values 3,inf, with align_deg=45: 23.98 and 21.74 s)
+    "bba-glide-swift": BbaParams(glide=True, descend_within_m=2.0, corridor_half_m=0.75, squeeze_half_m=0.65,
+                                 level_climb_slope=0.2, level_climb_cap_m=3.5, room_half_m=0.6, align_deg=45.0),
 }
 # Teachers measured by a probe recipe (benchmarks/recipes/probe_*.toml) and not adopted, kept
 # so that the probe's command runs again; not Table I rows. bba-glide-near follows contours
@@ -283,7 +301,7 @@ BBA_VARIANTS: dict[str, BbaParams] = {
 # bba-glide-climb (session 22) flies 222 and 220 of 240 at evaluation seeds 0 and 1 against
 # bba-glide-squeeze's 216 and 211, but its students scored 444.7 (td3-lstm) and 447.7 (sac-lstm) of
 # 520 against 453.0 and 440.0 (docs/agents.md, "A climbing teacher").
-PROBE_VARIANTS = ("bba-glide-near", "bba-glide-right", "bba-glide-roomy", "bba-glide-climb")
+PROBE_VARIANTS = ("bba-glide-near", "bba-glide-right", "bba-glide-roomy", "bba-glide-climb", "bba-glide-swift")
 
 
 VARIANT_SPEC = "a BBA_VARIANTS name or BASE@FIELD=VALUE[;FIELD=VALUE]"  # what variant_params reads
