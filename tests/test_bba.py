@@ -371,3 +371,42 @@ def test_a_sweep_of_climb_first_m_records_the_value_flown():
     assert row["climb_first_m"] == 10.0 and row["env1_aw_time_s"] == 26.8
     row = sweep.sweep_row("bba-glide-wide", [], 1.0, "above_target_m", 0.05, suite, env1)
     assert row["climb_first_m"] == 1.0 and row["above_target_m"] == 0.05
+
+
+def test_glide_swift_reads_its_speed_in_a_narrower_corridor_than_it_steers_in():
+    """A return 0.7 m beside the way and 0.9 m ahead lies in bba-glide-climb's 0.75 m corridor, so
+    that teacher slows to (0.9 - 0.7) / 0.6 of full speed, though going on would pass it 0.7 m off;
+    bba-glide-swift reads the free length in a 0.6 m corridor and goes on at full speed."""
+    from dataclasses import replace
+
+    from controllers.beams import beam_angles_rad
+    from huauv_stack.companion import observation as ob
+    from huauv_stack.companion.bba import BBA_VARIANTS
+
+    assert BBA_VARIANTS["bba-glide-swift"] == replace(BBA_VARIANTS["bba-glide-climb"], room_half_m=0.6, align_deg=45.0)
+    ang = beam_angles_rad("lidar")
+    r = np.full(ang.shape, 10.0)
+    i = int(np.argmin(np.abs(ang - np.arctan2(0.7, 0.9))))
+    r[i] = 0.9 / np.cos(ang[i])  # 0.9 m ahead, about 0.7 m to the left
+    lateral_m = r[i] * np.sin(ang[i])
+    assert 0.6 < lateral_m < 0.75
+    climb = BBA(BBA_VARIANTS["bba-glide-climb"])._speed_and_yaw(r, ang, 0.0, 0.75)[0]
+    swift = BBA(BBA_VARIANTS["bba-glide-swift"])._speed_and_yaw(r, ang, 0.0, 0.75)[0]
+    assert climb == pytest.approx(ob.MAX_FORWARD_MPS * (0.9 - 0.7) / 0.6)
+    assert swift == ob.MAX_FORWARD_MPS
+
+
+def test_glide_swift_passes_the_env1_riser_sooner_and_as_far_off():
+    """In env1 air-to-water the climbing teacher crawls past the riser on its way (every other step
+    at a stop); bba-glide-swift flies the mission at least 3 s sooner, its closest range still over
+    the supervisor's 0.6 m floor."""
+    from huauv_stack.companion.supervisor import SupervisorParams
+    from huauv_stack.learn.evaluation import run_trial
+
+    floor_m = SupervisorParams().collision_floor_m
+    for seed in range(3):
+        climb = run_trial("bba-glide-climb", "env1", "air-water", seed, "ekf")
+        swift = run_trial("bba-glide-swift", "env1", "air-water", seed, "ekf")
+        assert climb.success and swift.success, (climb.end, swift.end)
+        assert swift.t_air_s + swift.t_water_s < climb.t_air_s + climb.t_water_s - 3.0
+        assert swift.closest_range_m > floor_m + 0.05, swift.closest_range_m
