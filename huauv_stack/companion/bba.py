@@ -301,6 +301,10 @@ BBA_VARIANTS: dict[str, BbaParams] = {
 # bba-glide-climb (session 22) flies 222 and 220 of 240 at evaluation seeds 0 and 1 against
 # bba-glide-squeeze's 216 and 211, but its students scored 444.7 (td3-lstm) and 447.7 (sac-lstm) of
 # 520 against 453.0 and 440.0 (docs/agents.md, "A climbing teacher").
+# bba-glide-swift (session 24) is level with bba-glide-climb on validation (223 and 219 of 240) and
+# 4.7 s faster in env1; two seeds of each LSTM student score 459.5 (td3-lstm) and 454.5 (sac-lstm)
+# of 520 against 453.0 and 440.0, the third seeds and the MLP students not yet trained
+# (docs/agents.md, "A teacher without the crawl").
 PROBE_VARIANTS = ("bba-glide-near", "bba-glide-right", "bba-glide-roomy", "bba-glide-climb", "bba-glide-swift")
 
 
