@@ -90,11 +90,11 @@ class BbaParams:
     # beyond the 0.5 m collision range (docs/navigation.md, "bba-glide-climb"); 0: level
     level_climb_slope: float = 0.0
     level_climb_cap_m: float = math.inf
-    # glide only: the half width of the corridor whose free length ahead sets the forward speed,
-    # when narrower than the corridor the direction was chosen in. A return beside the way (a
+    # glide only: the most half width of the corridor whose free length ahead sets the forward
+    # speed (the direction's own corridor where that is narrower). A return beside the way (a
     # riser passed at 0.8 m) is inside a 0.75 m corridor ahead, so the speed drops to a crawl
-    # though no forward motion brings it under the collision range; 0: the chosen corridor's
-    room_half_m: float = 0.0
+    # though no forward motion brings it under the collision range; inf: the direction's corridor
+    room_half_m: float = math.inf
 
 
 class BBA:
@@ -226,9 +226,7 @@ class BBA:
         # full speed within align_deg - 10 deg of the wanted direction, none beyond align_deg + 10
         align = float(np.clip((math.radians(p.align_deg + 10.0) - abs(direction)) / math.radians(20.0), 0.0, 1.0))
         # full speed with follow_m + 0.3 m free ahead, none with follow_m - 0.3 m
-        if 0.0 < p.room_half_m < half_width_m:
-            half_width_m = p.room_half_m
-        free = _free_length(r, ang, 0.0, half_width_m)
+        free = _free_length(r, ang, 0.0, min(half_width_m, p.room_half_m))
         room = float(np.clip((free - p.follow_m + 0.3) / 0.6, 0.0, 1.0))
         return ob.MAX_FORWARD_MPS * align * room, yaw
 
