@@ -75,6 +75,7 @@ def test_every_bundled_student_was_taught_by_the_recipes_demonstrator(algo):
     ("probe_climb_single.toml", "bundled_single.toml", "bba-glide-climb", ("td3-lstm", "sac-lstm")),
     ("probe_climb.toml", "bundled.toml", "bba-glide-climb", ALL),
     ("probe_swift_single.toml", "bundled_single.toml", "bba-glide-swift", ("td3-lstm", "sac-lstm")),
+    ("probe_swift.toml", "bundled.toml", "bba-glide-swift", ALL),
     ("probe_map_single.toml", "bundled_single.toml", "map", ("td3-lstm", "sac-lstm")),
     ("probe_map.toml", "bundled.toml", "map", ALL),
     ("probe_map_level_single.toml", "bundled_single.toml", "map-level", ("td3-lstm", "sac-lstm")),
