@@ -90,7 +90,7 @@ class BbaParams:
     # beyond the 0.5 m collision range (docs/navigation.md, "bba-glide-climb"); 0: level
     level_climb_slope: float = 0.0
     level_climb_cap_m: float = math.inf
-    # glide only: the most half width of the corridor whose free length ahead sets the forward
+    # glide only: the largest half width of the corridor whose free length ahead sets the forward
     # speed (the direction's own corridor where that is narrower). A return beside the way (a
     # riser passed at 0.8 m) is inside a 0.75 m corridor ahead, so the speed drops to a crawl
     # though no forward motion brings it under the collision range; inf: the direction's corridor
@@ -300,9 +300,10 @@ BBA_VARIANTS: dict[str, BbaParams] = {
 # bba-glide-squeeze's 216 and 211, but its students scored 444.7 (td3-lstm) and 447.7 (sac-lstm) of
 # 520 against 453.0 and 440.0 (docs/agents.md, "A climbing teacher").
 # bba-glide-swift (session 24) is level with bba-glide-climb on validation (223 and 219 of 240) and
-# 4.7 s faster in env1; two seeds of each LSTM student score 459.5 (td3-lstm) and 454.5 (sac-lstm)
-# of 520 against 453.0 and 440.0, the third seeds and the MLP students not yet trained
-# (docs/agents.md, "A teacher without the crawl").
+# 4.7 s faster in env1; three seeds of each LSTM student score 459.0 (td3-lstm) and 454.3
+# (sac-lstm) of 520 against 453.0 and 440.0, which meets session 20's rule, and its MLP students
+# gain 7 of 260 each; not adopted, because the protocol's td3-lstm pick hovers in front of env2's
+# half wall (tests/test_bundled_env2.py; docs/agents.md, "A teacher without the crawl").
 PROBE_VARIANTS = ("bba-glide-near", "bba-glide-right", "bba-glide-roomy", "bba-glide-climb", "bba-glide-swift")
 
 
