@@ -36,6 +36,13 @@ PROBE_HEADINGS = (-0.3, 0.3)  # heading errors (rad) the student's yaw is probed
 SWEEP_HEADINGS = np.linspace(-0.6, 0.6, 13)  # and the sweep printed for the first missed trial
 
 
+def is_stall(command: ob.VelocityCommand) -> bool:
+    """A command that moves the vehicle nowhere: under 0.02 m/s forward, 0.05 m/s vertical and
+    0.05 rad of yaw (the teacher never commands one: where it cannot go on it turns at full rate)."""
+    return (abs(command.forward_mps) < STALL_FORWARD_MPS and abs(command.vertical_mps) < STALL_VERTICAL_MPS
+            and abs(command.yaw_change_rad) < STALL_YAW_RAD)
+
+
 def fly(policy, teacher, env, trial_seed: int) -> dict:
     """One trial of the student with the teacher's action beside each of its steps."""
     policy.reset()
@@ -51,8 +58,7 @@ def fly(policy, teacher, env, trial_seed: int) -> dict:
         return action
 
     flight = fly_trial(env, act, trial_seed)
-    stalled = [i for i, c in enumerate(student) if abs(c.forward_mps) < STALL_FORWARD_MPS
-               and abs(c.vertical_mps) < STALL_VERTICAL_MPS and abs(c.yaw_change_rad) < STALL_YAW_RAD]
+    stalled = [i for i, c in enumerate(student) if is_stall(c)]
     turns = np.array([np.sign(labels[i].yaw_change_rad) for i in stalled
                       if abs(labels[i].yaw_change_rad) >= ob.MAX_YAW_STEP_RAD - 1e-6])
     probe = {}
