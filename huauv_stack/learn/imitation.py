@@ -75,11 +75,16 @@ class ImitationConfig:
     # > 0: every labelled state also goes to the labelled buffer as seen after a yaw in place by
     # k beams (k uniform in -K..K, not 0), with the demonstrator's action for that view
     rotation_beams: int = 0
+    # > 0: a labelled state at a tie of sides (`side_tie`: turned one beam either way, the
+    # demonstrator turns in place at the full rate to opposite sides) also goes to the labelled
+    # buffer as seen after every yaw in place of 1..K beams each way, each with the demonstrator's
+    # action (docs/agents.md, "Ties of sides")
+    tie_beams: int = 0
 
     def check(self) -> None:
         if self.demonstrator not in DEMONSTRATORS:
             raise ValueError(f"demonstrator must be one of {DEMONSTRATORS}, got {self.demonstrator!r}")
-        require_at_least(self, 0, "bc_steps", "bc_steps_per_episode", "rotation_beams")
+        require_at_least(self, 0, "bc_steps", "bc_steps_per_episode", "rotation_beams", "tie_beams")
         if self.bc_loss not in BC_NORMS:
             raise ValueError(f"bc_loss must be one of {BC_NORMS}, got {self.bc_loss!r}")
         if self.demonstrator in MAP_TEACHERS and self.heading_jitter_rad > 0.0:
@@ -99,7 +104,7 @@ class ImitationConfig:
     @property
     def copies(self) -> bool:
         """Whether labelled states get relabelled copies (`relabelled_copies`)."""
-        return self.heading_jitter_rad > 0.0 or self.rotation_beams > 0
+        return self.heading_jitter_rad > 0.0 or self.rotation_beams > 0 or self.tie_beams > 0
 
 
 def make_demonstrator(name: str) -> BBA | MapTeacher:
@@ -138,7 +143,9 @@ def relabelled_copies(demonstrator: BBA | MapTeacher, states: list[tuple[np.ndar
     turning and hovers (docs/agents.md, "The median of split labels"). Jittered copies show where
     the side changes with the heading error for the same ranges; rotated copies show the labels
     along the turn itself, the direction in which the student's answer decides whether it
-    commits. The draws depend on (seed, episode) only, so a resumed run makes the same copies."""
+    commits. With `tie_beams` K, a state at a tie of sides (`side_tie`) comes back 2K times more,
+    turned by 1..K beams each way: the labels across the step, where a student that sits on it
+    hovers. The draws depend on (seed, episode) only, so a resumed run makes the same copies."""
     rng = np.random.default_rng([int(seed), int(episode), COPY_STREAM])
     out = []
     for obs, ctx in states:
@@ -150,10 +157,32 @@ def relabelled_copies(demonstrator: BBA | MapTeacher, states: list[tuple[np.ndar
             out.append((moved, demonstrator.act(moved, ctx)))
         if imit.rotation_beams > 0:
             k = int(rng.integers(1, imit.rotation_beams + 1)) * (1 if rng.random() < 0.5 else -1)
-            turned = rotated(obs, ctx.range_sensor, k)
-            demonstrator.reset()
-            out.append((turned, demonstrator.act(turned, _turned(ctx, k))))
+            out.append(turned_label(demonstrator, obs, ctx, k))
+        if imit.tie_beams > 0 and side_tie(demonstrator, obs, ctx) is not None:
+            for k in (b * side for b in range(1, imit.tie_beams + 1) for side in (-1, 1)):
+                out.append(turned_label(demonstrator, obs, ctx, k))
     return out
+
+
+def turned_label(demonstrator: BBA | MapTeacher, obs: np.ndarray, ctx: NavContext | TeacherPose,
+                 beams: int) -> tuple[np.ndarray, np.ndarray]:
+    """The view after a yaw in place by `beams` (`rotated`) and the demonstrator's fresh action for it."""
+    turned = rotated(obs, ctx.range_sensor, beams)
+    demonstrator.reset()
+    return turned, demonstrator.act(turned, _turned(ctx, beams))
+
+
+def side_tie(demonstrator: BBA | MapTeacher, obs: np.ndarray,
+             ctx: NavContext | TeacherPose) -> tuple[float, float] | None:
+    """The demonstrator's yaw changes (rad, + left) on the views one beam to the right and one
+    to the left, where it turns in place at the full rate to opposite sides there: a tie of
+    sides, the step in its answer that a smooth student must rise across, not sit on (its own
+    turn commits it: the side it turns to gets cheaper). None where it is no tie."""
+    yaws = [ob.scale_action(turned_label(demonstrator, obs, ctx, k)[1]).yaw_change_rad for k in (-1, 1)]
+    full = ob.MAX_YAW_STEP_RAD - 1e-6
+    if min(abs(y) for y in yaws) >= full and yaws[0] * yaws[1] < 0:
+        return yaws[0], yaws[1]
+    return None
 
 
 def _beam_spacing_rad(sensor: str) -> float:

@@ -1,0 +1,169 @@
+"""Does a student commit where its teacher's choice of side is a tie? (issue 16)
+
+A gliding teacher that cannot go on turns in place at the full 0.25 rad toward the cheaper free
+direction, and its own turn makes that side cheaper still, so it never turns back: along a yaw
+in place its choice is a step from one side to the other. A memoryless student fits that step
+with a smooth curve. If its curve rises across the step as the teacher's does (turned one beam
+left it turns left, one beam right it turns right), the tie pushes it away and it goes on; if it
+is flat or falls, a turn brings it back and it can sit there, the hover docs/agents.md traces
+("A teacher without the crawl").
+
+This flies the teacher over a suite (eval mode, wind, EKF, trial i seeded reset(seed = seed *
+100003 + i)) and keeps its *tie states*: steps where the teacher, asked on the view after a yaw
+in place by one beam to the right and to the left, turns at the full rate to opposite sides
+(huauv_stack/learn/imitation.py, `side_tie`). At each, every policy is asked on the same three views
+(a fresh policy each time: one-step students have no memory), and its *commitment* is
+(yaw(+1) - yaw(-1)) / (teacher(+1) - teacher(-1)): 1 for a copy of the teacher's step, 0 for no
+answer to the turn, below 0 for a turn that brings it back (a trap).
+
+    .venv/bin/python benchmarks/tie_commitment.py --policies P1,P2 [--teacher bba-glide-swift]
+        [--suite validation | --scenario env2 --task water-air] [--trials-per-scenario 3] [--seed 1]
+        [--ahead-m 1.5] [--workers 2] [--json FILE]
+
+Reported only: on validation it asks whether a selection could see the fault, anywhere else it
+explains one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import numpy as np  # noqa: E402
+
+from controllers.beams import beam_angles_rad  # noqa: E402
+from huauv_stack.companion import observation as ob  # noqa: E402
+from huauv_stack.companion.bba import make_bba  # noqa: E402
+from huauv_stack.companion.loader import PolicySpecError  # noqa: E402
+from huauv_stack.learn.env import nav_context  # noqa: E402
+from huauv_stack.learn.evaluation import (  # noqa: E402
+    _WORKER_CACHE,
+    TRIAL_SEED_STRIDE,
+    fly_trial,
+    load_nav_policy,
+    trial_env,
+    trial_map,
+    write_suite_scenarios,
+)
+from huauv_stack.learn.imitation import rotated, side_tie  # noqa: E402
+
+SIDES = (-1, 1)  # beams of yaw in place: one to the right, one to the left
+AHEAD_RAD = np.radians(15.0)  # the beams that count as straight ahead for --ahead-m
+
+
+def blocked_ahead_m(obs: np.ndarray, sensor: str) -> float:
+    """The nearest range within 15 deg of the heading (m)."""
+    ahead = np.abs(beam_angles_rad(sensor)) <= AHEAD_RAD
+    return float(np.min(np.asarray(obs[: ob.N_RANGES])[ahead]))
+
+
+def yaw_on(navigator, obs: np.ndarray, ctx) -> float:
+    """A navigator's yaw change (rad, + left) on `obs` from a fresh state."""
+    navigator.reset()
+    return ob.scale_action(navigator.act(obs, ctx)).yaw_change_rad
+
+
+def views(obs: np.ndarray, ctx) -> list[np.ndarray]:
+    return [rotated(obs, ctx.range_sensor, b) for b in SIDES]
+
+
+def tie_states(job: tuple[str, str, str, int, float]) -> list[tuple[np.ndarray, object, tuple[float, float]]]:
+    """The teacher's flight of one trial and its tie states (those with a range under ahead_m
+    straight ahead): (observation, context, the teacher's yaw on the two turned views)."""
+    teacher_name, scenario, task, trial_seed, ahead_m = job
+    for k in [k for k in _WORKER_CACHE if k[0] != scenario]:
+        del _WORKER_CACHE[k]  # one scenario's envs at a time
+    env = trial_env(scenario, task, "ekf")
+    pilot, asked = make_bba(teacher_name), make_bba(teacher_name)
+    ties = []
+
+    def act(obs, info):
+        ctx = nav_context(env, info)
+        tie = side_tie(asked, obs, ctx)
+        if tie is not None and blocked_ahead_m(obs, ctx.range_sensor) < ahead_m:
+            ties.append((obs.copy(), ctx, tie))
+        return pilot.act(obs, ctx)
+
+    pilot.reset()
+    fly_trial(env, act, trial_seed)
+    return ties
+
+
+def commitments(policy, ties) -> np.ndarray:
+    out = []
+    for obs, ctx, (t_right, t_left) in ties:
+        y_right, y_left = (yaw_on(policy, v, ctx) for v in views(obs, ctx))
+        out.append((y_left - y_right) / (t_left - t_right))
+    return np.array(out)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--policies", required=True, help="comma-separated policy specs")
+    ap.add_argument("--teacher", default="bba-glide-swift")
+    ap.add_argument("--suite", default="validation")
+    ap.add_argument("--scenario", help="one scenario (a name or a file) instead of the suite")
+    ap.add_argument("--task", choices=("air-water", "water-air"), help="with --scenario: one task (default both)")
+    ap.add_argument("--trials-per-scenario", type=int, default=3)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--ahead-m", type=float, default=float("inf"),
+                    help="only ties with a range under this straight ahead (a face across the way)")
+    ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--json", type=Path)
+    args = ap.parse_args(argv)
+    for name in ("trials_per_scenario", "workers"):
+        if getattr(args, name) < 1:
+            ap.error(f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}")
+    if args.task and not args.scenario:
+        ap.error("--task goes with --scenario (a suite flies both tasks)")
+    specs = [p.strip() for p in args.policies.split(",") if p.strip()]
+    try:
+        make_bba(args.teacher)
+        policies = {p: load_nav_policy(p) for p in specs}
+    except (PolicySpecError, ValueError, KeyError) as err:
+        ap.error(str(err))
+    t0 = time.time()
+    files = ([args.scenario] if args.scenario else
+             [str(p) for p in write_suite_scenarios(args.suite, ROOT / "runs" / "suites" / args.suite)])
+    tasks = (args.task,) if args.task else ("air-water", "water-air")
+    if not args.ahead_m > 0:
+        ap.error(f"--ahead-m must be > 0, got {args.ahead_m}")
+    jobs = [(args.teacher, f, t, args.seed * TRIAL_SEED_STRIDE + i, args.ahead_m) for f in files for t in tasks
+            for i in range(args.trials_per_scenario)]
+    with trial_map(args.workers) as tmap:
+        ties = [s for trial in tmap(tie_states, jobs) for s in trial]
+    where = args.scenario or args.suite
+    print(f"# {where}: {len(jobs)} flights of {args.teacher} (EKF, evaluation seed {args.seed}), "
+          f"{len(ties)} tie states (a range under {args.ahead_m} m ahead); commitment: the policy's yaw "
+          f"difference between the views one beam "
+          f"left and right, over the teacher's (1: the teacher's step, <= 0: a trap)")
+    print(f"{'policy':70s} {'mean':>6s} {'median':>6s} {'traps':>6s} {'share':>6s}")
+    out = {"scenarios": where, "tasks": list(tasks), "teacher": args.teacher, "seed": args.seed,
+           "trials_per_scenario": args.trials_per_scenario, "ahead_m": args.ahead_m, "flights": len(jobs),
+           "tie_states": len(ties),
+           "policies": {}}
+    for spec, policy in policies.items():
+        c = commitments(policy, ties)
+        traps = int(np.sum(c <= 0.0))
+        row = {"mean": float(np.mean(c)) if len(c) else None, "median": float(np.median(c)) if len(c) else None,
+               "traps": traps, "trap_share": traps / len(c) if len(c) else None}
+        out["policies"][spec] = row
+        if len(c):
+            print(f"{spec:70s} {row['mean']:6.3f} {row['median']:6.3f} {traps:6d} {row['trap_share']:6.3f}", flush=True)
+        else:
+            print(f"{spec:70s} {'-':>6s} {'-':>6s} {0:6d} {'-':>6s}")
+    print(f"# {time.time() - t0:.0f} s wall")
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(out, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
