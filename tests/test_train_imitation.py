@@ -203,6 +203,43 @@ def test_rotation_beams_adds_a_relabelled_view_of_every_labelled_state():
     assert np.mean(shifted) == 1.0
 
 
+def test_tie_beams_adds_the_turned_views_of_every_tie_of_sides_and_the_teacher_commits_along_them():
+    """tie_beams: a state where the demonstrator, turned one beam either way, turns in place to
+    opposite sides comes back 2K times, turned 1..K beams each way; the labels on each side keep
+    to that side (the teacher commits: the side it turns to gets cheaper), and a state that is no
+    tie gets no copy. The teacher's own states in env1 air-to-water, EKF, its column in the way."""
+    from huauv_stack.companion.observation import MAX_YAW_STEP_RAD, scale_action
+    from huauv_stack.learn.evaluation import fly_trial, trial_env
+    from huauv_stack.learn.imitation import relabelled_copies, rotated, side_tie
+
+    teacher = make_demonstrator("bba-glide-swift")
+    env = trial_env("env1", "air-water", "ekf")
+    states = []
+
+    def act(obs, info):
+        ctx = nav_context(env, info)
+        states.append((obs.copy(), ctx))
+        return teacher.act(obs, ctx)
+
+    teacher.reset()
+    assert fly_trial(env, act, 0).info["arrived"]
+    tied = [side_tie(teacher, o, c) is not None for o, c in states]
+    ties = [s for s, t in zip(states, tied, strict=True) if t]
+    assert 1 <= len(ties) < len(states) // 10
+    imit = ImitationConfig(demonstrator="bba-glide-swift", tie_beams=2)
+    plain = [s for s, t in zip(states, tied, strict=True) if not t]
+    assert relabelled_copies(teacher, plain, imit, 0, 0) == []
+    for obs, ctx in ties:
+        copies = relabelled_copies(teacher, [(obs, ctx)], imit, 0, 0)
+        assert [c[0].tobytes() for c in copies] == [rotated(obs, ctx.range_sensor, k).tobytes()
+                                                     for k in (-1, 1, -2, 2)]
+        yaws = [scale_action(label).yaw_change_rad for _, label in copies]
+        right, left = side_tie(teacher, obs, ctx)
+        assert yaws[0] == right and yaws[1] == left  # the tie itself, one beam each way
+        assert np.sign(yaws[2]) == np.sign(right) and np.sign(yaws[3]) == np.sign(left)
+        assert min(abs(y) for y in yaws) > MAX_YAW_STEP_RAD / 2
+
+
 def test_bad_imitation_tables_are_one_line_errors(tmp_path, capsys):
     out = str(tmp_path / "r")
     cfg = _write(tmp_path, TINY.replace("dagger = true", "daggr = true"))
