@@ -30,20 +30,13 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
+from flights import add_flight_args, flight_cells  # noqa: E402
 from teacher_disagreement import is_stall  # noqa: E402
 
 from huauv_stack.companion import observation as ob  # noqa: E402
 from huauv_stack.companion.loader import PolicySpecError  # noqa: E402
 from huauv_stack.learn.env import nav_context  # noqa: E402
-from huauv_stack.learn.evaluation import (  # noqa: E402
-    _WORKER_CACHE,
-    TRIAL_SEED_STRIDE,
-    fly_trial,
-    load_nav_policy,
-    trial_env,
-    trial_map,
-    write_suite_scenarios,
-)
+from huauv_stack.learn.evaluation import _WORKER_CACHE, fly_trial, load_nav_policy, trial_env, trial_map  # noqa: E402
 
 
 def longest_run(flags: list[bool]) -> int:
@@ -89,18 +82,11 @@ def summarize(trials: list[dict], min_run: int) -> dict:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--policies", required=True, help="comma-separated policy specs (files, bundled:NAME, BBA names)")
-    ap.add_argument("--suite", default="validation")
-    ap.add_argument("--scenario", help="one scenario (a name or a file) instead of the suite")
-    ap.add_argument("--task", choices=("air-water", "water-air"), help="with --scenario: one task (default both)")
-    ap.add_argument("--trials-per-scenario", type=int, default=1)
-    ap.add_argument("--seed", type=int, default=0)
+    add_flight_args(ap, trials_per_scenario=1, seed=0)
     ap.add_argument("--min-run", type=int, default=20, help="stalled steps in a row that count as a long stall")
-    ap.add_argument("--workers", type=int, default=1)
-    ap.add_argument("--json", type=Path)
     args = ap.parse_args(argv)
-    for name in ("trials_per_scenario", "min_run", "workers"):
-        if getattr(args, name) < 1:
-            ap.error(f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}")
+    if args.min_run < 1:
+        ap.error(f"--min-run must be >= 1, got {args.min_run}")
     policies = [p.strip() for p in args.policies.split(",") if p.strip()]
     for p in policies:  # a bad spec fails here, before any trial, with the loader's message
         try:
@@ -108,23 +94,14 @@ def main(argv: list[str] | None = None) -> int:
         except PolicySpecError as err:
             ap.error(str(err))
     t0 = time.time()
-    if args.task and not args.scenario:
-        ap.error("--task goes with --scenario (a suite flies both tasks)")
-    where = args.scenario or args.suite
-    files = ([args.scenario] if args.scenario else
-             [str(p) for p in write_suite_scenarios(args.suite, ROOT / "runs" / "suites" / args.suite)])
-    tasks = (args.task,) if args.task else ("air-water", "water-air")
-    out = {"scenarios": where, "tasks": list(tasks), "seed": args.seed, "trials_per_scenario": args.trials_per_scenario,
-           "min_run": args.min_run, "policies": {}}
-    print(f"# {where}: {len(files)} scenario(s) x {len(tasks)} task(s) x {args.trials_per_scenario} trial(s), "
-          f"EKF, evaluation seed {args.seed}; a long stall: >= {args.min_run} stalled steps in a row")
+    where, cells = flight_cells(ap, args)
+    out = {"flights": where, "min_run": args.min_run, "policies": {}}
+    print(f"# {where}; a long stall: >= {args.min_run} stalled steps in a row")
     print(f"{'policy':70s} {'trials':>6s} {'arrived':>7s} {'stalled steps':>13s} {'long stalls':>11s} "
           f"{'of them arrived':>15s} {'longest':>7s}")
     for p in policies:
-        jobs = [(p, f, t, args.seed * TRIAL_SEED_STRIDE + i) for f in files for t in tasks
-                for i in range(args.trials_per_scenario)]
         with trial_map(args.workers) as tmap:
-            trials = list(tmap(stall_trial, jobs))
+            trials = list(tmap(stall_trial, [(p, *cell) for cell in cells]))
         s = summarize(trials, args.min_run)
         out["policies"][p] = {**s, "trials_detail": trials}
         print(f"{p:70s} {s['trials']:6d} {s['arrived']:7d} {s['stalled_steps']:13d} {s['long_stall_trials']:11d} "

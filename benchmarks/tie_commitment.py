@@ -34,23 +34,17 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import numpy as np  # noqa: E402
+from flights import add_flight_args, flight_cells  # noqa: E402
 
 from controllers.beams import beam_angles_rad  # noqa: E402
 from huauv_stack.companion import observation as ob  # noqa: E402
 from huauv_stack.companion.bba import make_bba  # noqa: E402
 from huauv_stack.companion.loader import PolicySpecError  # noqa: E402
 from huauv_stack.learn.env import nav_context  # noqa: E402
-from huauv_stack.learn.evaluation import (  # noqa: E402
-    _WORKER_CACHE,
-    TRIAL_SEED_STRIDE,
-    fly_trial,
-    load_nav_policy,
-    trial_env,
-    trial_map,
-    write_suite_scenarios,
-)
+from huauv_stack.learn.evaluation import _WORKER_CACHE, fly_trial, load_nav_policy, trial_env, trial_map  # noqa: E402
 from huauv_stack.learn.imitation import rotated, side_tie  # noqa: E402
 
 SIDES = (-1, 1)  # beams of yaw in place: one to the right, one to the left
@@ -107,21 +101,12 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--policies", required=True, help="comma-separated policy specs")
     ap.add_argument("--teacher", default="bba-glide-swift")
-    ap.add_argument("--suite", default="validation")
-    ap.add_argument("--scenario", help="one scenario (a name or a file) instead of the suite")
-    ap.add_argument("--task", choices=("air-water", "water-air"), help="with --scenario: one task (default both)")
-    ap.add_argument("--trials-per-scenario", type=int, default=3)
-    ap.add_argument("--seed", type=int, default=1)
+    add_flight_args(ap, trials_per_scenario=3, seed=1)
     ap.add_argument("--ahead-m", type=float, default=float("inf"),
                     help="only ties with a range under this straight ahead (a face across the way)")
-    ap.add_argument("--workers", type=int, default=1)
-    ap.add_argument("--json", type=Path)
     args = ap.parse_args(argv)
-    for name in ("trials_per_scenario", "workers"):
-        if getattr(args, name) < 1:
-            ap.error(f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}")
-    if args.task and not args.scenario:
-        ap.error("--task goes with --scenario (a suite flies both tasks)")
+    if not args.ahead_m > 0:
+        ap.error(f"--ahead-m must be > 0, got {args.ahead_m}")
     specs = [p.strip() for p in args.policies.split(",") if p.strip()]
     try:
         make_bba(args.teacher)
@@ -129,24 +114,14 @@ def main(argv: list[str] | None = None) -> int:
     except (PolicySpecError, ValueError, KeyError) as err:
         ap.error(str(err))
     t0 = time.time()
-    files = ([args.scenario] if args.scenario else
-             [str(p) for p in write_suite_scenarios(args.suite, ROOT / "runs" / "suites" / args.suite)])
-    tasks = (args.task,) if args.task else ("air-water", "water-air")
-    if not args.ahead_m > 0:
-        ap.error(f"--ahead-m must be > 0, got {args.ahead_m}")
-    jobs = [(args.teacher, f, t, args.seed * TRIAL_SEED_STRIDE + i, args.ahead_m) for f in files for t in tasks
-            for i in range(args.trials_per_scenario)]
+    where, cells = flight_cells(ap, args)
     with trial_map(args.workers) as tmap:
-        ties = [s for trial in tmap(tie_states, jobs) for s in trial]
-    where = args.scenario or args.suite
-    print(f"# {where}: {len(jobs)} flights of {args.teacher} (EKF, evaluation seed {args.seed}), "
-          f"{len(ties)} tie states (a range under {args.ahead_m} m ahead); commitment: the policy's yaw "
-          f"difference between the views one beam "
-          f"left and right, over the teacher's (1: the teacher's step, <= 0: a trap)")
+        ties = [s for trial in tmap(tie_states, [(args.teacher, *c, args.ahead_m) for c in cells]) for s in trial]
+    print(f"# {where}; flown by {args.teacher}: {len(ties)} tie states (a range under {args.ahead_m} m ahead); "
+          f"commitment: the policy's yaw difference between the views one beam left and right, over the "
+          f"teacher's (1: the teacher's step, <= 0: a trap)")
     print(f"{'policy':70s} {'mean':>6s} {'median':>6s} {'traps':>6s} {'share':>6s}")
-    out = {"scenarios": where, "tasks": list(tasks), "teacher": args.teacher, "seed": args.seed,
-           "trials_per_scenario": args.trials_per_scenario, "ahead_m": args.ahead_m, "flights": len(jobs),
-           "tie_states": len(ties),
+    out = {"flights": where, "teacher": args.teacher, "ahead_m": args.ahead_m, "tie_states": len(ties),
            "policies": {}}
     for spec, policy in policies.items():
         c = commitments(policy, ties)
