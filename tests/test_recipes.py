@@ -149,3 +149,15 @@ def test_the_bundled_recipe_is_the_squeeze_rotate_probe_and_the_sessions_14_to_2
         assert probe == old
         for algo in algos:
             config_from_dict(algo_module(algo).Config, probe[0], probe_name)
+
+
+def test_the_ties_probe_is_the_swift_probe_plus_the_tie_copies():
+    """Session 26: probe_ties_single.toml is probe_swift_single.toml with tie_beams = 2 and
+    nothing else (docs/agents.md, "Ties of sides")."""
+    base = _read_config_file(str(RECIPES / "probe_swift_single.toml"))
+    probe = _read_config_file(str(RECIPES / "probe_ties_single.toml"))
+    assert _imitation(probe[2], "probe_ties_single.toml")["tie_beams"] == 2
+    assert probe[2].pop("tie_beams") == 2
+    assert probe == base
+    for algo in ("td3-lstm", "sac-lstm"):
+        config_from_dict(algo_module(algo).Config, probe[0], "probe_ties_single.toml")
