@@ -5,6 +5,7 @@ as `huauv eval` seeds it. Shared by stall_count.py and tie_commitment.py."""
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
 from huauv_stack.learn.evaluation import TRIAL_SEED_STRIDE, write_suite_scenarios
@@ -39,3 +40,10 @@ def flight_cells(ap: argparse.ArgumentParser, args) -> tuple[str, list[tuple[str
     where = (f"{args.scenario or args.suite}: {len(files)} scenario(s) x {len(tasks)} task(s) x "
              f"{args.trials_per_scenario} trial(s), EKF, evaluation seed {args.seed}")
     return where, jobs
+
+
+def write_json(path: Path | None, out: dict) -> None:
+    """The benchmark's figures as JSON at `path` (its folder made), where --json asked for it."""
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(out, indent=1))

@@ -21,7 +21,6 @@ only: on validation it is a signal a selection could use, on any other scene an 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -30,7 +29,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from flights import add_flight_args, flight_cells  # noqa: E402
+from flights import add_flight_args, flight_cells, write_json  # noqa: E402
 from teacher_disagreement import is_stall  # noqa: E402
 
 from huauv_stack.companion import observation as ob  # noqa: E402
@@ -107,9 +106,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{p:70s} {s['trials']:6d} {s['arrived']:7d} {s['stalled_steps']:13d} {s['long_stall_trials']:11d} "
               f"{s['long_stall_arrived']:15d} {s['longest_stall_steps']:7d}", flush=True)
     print(f"# {time.time() - t0:.0f} s wall")
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(out, indent=1))
+    write_json(args.json, out)
     return 0
 
 

@@ -27,7 +27,6 @@ explains one.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -37,7 +36,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import numpy as np  # noqa: E402
-from flights import add_flight_args, flight_cells  # noqa: E402
+from flights import add_flight_args, flight_cells, write_json  # noqa: E402
 
 from controllers.beams import beam_angles_rad  # noqa: E402
 from huauv_stack.companion import observation as ob  # noqa: E402
@@ -134,9 +133,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             print(f"{spec:70s} {'-':>6s} {'-':>6s} {0:6d} {'-':>6s}")
     print(f"# {time.time() - t0:.0f} s wall")
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(out, indent=1))
+    write_json(args.json, out)
     return 0
 
 
