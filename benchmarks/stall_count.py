@@ -35,7 +35,14 @@ from teacher_disagreement import is_stall  # noqa: E402
 from huauv_stack.companion import observation as ob  # noqa: E402
 from huauv_stack.companion.loader import PolicySpecError  # noqa: E402
 from huauv_stack.learn.env import nav_context  # noqa: E402
-from huauv_stack.learn.evaluation import _WORKER_CACHE, fly_trial, load_nav_policy, trial_env, trial_map  # noqa: E402
+from huauv_stack.learn.evaluation import (  # noqa: E402
+    fly_trial,
+    keep_envs_of,
+    load_nav_policy,
+    trial_env,
+    trial_map,
+    worker_policy,
+)
 
 
 def longest_run(flags: list[bool]) -> int:
@@ -50,12 +57,8 @@ def longest_run(flags: list[bool]) -> int:
 def stall_trial(job: tuple[str, str, str, int]) -> dict:
     """One trial of `policy` on (scenario, task): how it ended and where it stalled."""
     policy_spec, scenario, task, trial_seed = job
-    for k in [k for k in _WORKER_CACHE if k[0] != "policy" and k[0] != scenario]:
-        del _WORKER_CACHE[k]  # one scenario's envs at a time, as run_suite keeps them
-    key = ("policy", policy_spec)
-    if key not in _WORKER_CACHE:
-        _WORKER_CACHE[key] = load_nav_policy(policy_spec)
-    policy, env = _WORKER_CACHE[key], trial_env(scenario, task, "ekf")
+    keep_envs_of(scenario)  # one scenario's envs at a time, as run_suite keeps them
+    policy, env = worker_policy(policy_spec), trial_env(scenario, task, "ekf")
     stalls: list[bool] = []
 
     def act(obs, info):

@@ -43,10 +43,9 @@ from huauv_stack.companion import observation as ob  # noqa: E402
 from huauv_stack.companion.bba import make_bba  # noqa: E402
 from huauv_stack.companion.loader import PolicySpecError  # noqa: E402
 from huauv_stack.learn.env import nav_context  # noqa: E402
-from huauv_stack.learn.evaluation import _WORKER_CACHE, fly_trial, load_nav_policy, trial_env, trial_map  # noqa: E402
-from huauv_stack.learn.imitation import rotated, side_tie  # noqa: E402
+from huauv_stack.learn.evaluation import fly_trial, keep_envs_of, load_nav_policy, trial_env, trial_map  # noqa: E402
+from huauv_stack.learn.imitation import side_tie, turned_label  # noqa: E402
 
-SIDES = (-1, 1)  # beams of yaw in place: one to the right, one to the left
 AHEAD_RAD = np.radians(15.0)  # the beams that count as straight ahead for --ahead-m
 
 
@@ -56,22 +55,11 @@ def blocked_ahead_m(obs: np.ndarray, sensor: str) -> float:
     return float(np.min(np.asarray(obs[: ob.N_RANGES])[ahead]))
 
 
-def yaw_on(navigator, obs: np.ndarray, ctx) -> float:
-    """A navigator's yaw change (rad, + left) on `obs` from a fresh state."""
-    navigator.reset()
-    return ob.scale_action(navigator.act(obs, ctx)).yaw_change_rad
-
-
-def views(obs: np.ndarray, ctx) -> list[np.ndarray]:
-    return [rotated(obs, ctx.range_sensor, b) for b in SIDES]
-
-
 def tie_states(job: tuple[str, str, str, int, float]) -> list[tuple[np.ndarray, object, tuple[float, float]]]:
     """The teacher's flight of one trial and its tie states (those with a range under ahead_m
     straight ahead): (observation, context, the teacher's yaw on the two turned views)."""
     teacher_name, scenario, task, trial_seed, ahead_m = job
-    for k in [k for k in _WORKER_CACHE if k[0] != scenario]:
-        del _WORKER_CACHE[k]  # one scenario's envs at a time
+    keep_envs_of(scenario)  # one scenario's envs at a time
     env = trial_env(scenario, task, "ekf")
     pilot, asked = make_bba(teacher_name), make_bba(teacher_name)
     ties = []
@@ -91,7 +79,7 @@ def tie_states(job: tuple[str, str, str, int, float]) -> list[tuple[np.ndarray, 
 def commitments(policy, ties) -> np.ndarray:
     out = []
     for obs, ctx, (t_right, t_left) in ties:
-        y_right, y_left = (yaw_on(policy, v, ctx) for v in views(obs, ctx))
+        y_right, y_left = (ob.scale_action(turned_label(policy, obs, ctx, k)[1]).yaw_change_rad for k in (-1, 1))
         out.append((y_left - y_right) / (t_left - t_right))
     return np.array(out)
 

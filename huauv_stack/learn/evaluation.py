@@ -136,6 +136,21 @@ def trial_env(scenario: str, task: str, localization: str, sensor_noise: bool = 
     return _WORKER_CACHE[key]
 
 
+def worker_policy(policy_spec: str):
+    """The navigator of a policy spec, loaded once per worker process."""
+    key = ("policy", policy_spec)
+    if key not in _WORKER_CACHE:
+        _WORKER_CACHE[key] = load_nav_policy(policy_spec)
+    return _WORKER_CACHE[key]
+
+
+def keep_envs_of(scenario: str) -> None:
+    """Drop this process's envs of every other scenario (a suite has a hundred of them); the
+    cached policies stay."""
+    for k in [k for k in _WORKER_CACHE if k[0] != "policy" and k[0] != scenario]:
+        del _WORKER_CACHE[k]
+
+
 def _supervised(policy_spec: str, supervisor: tuple[str, ...]):
     """The learned policy under the supervisor (docs/supervisor.md) with SupervisorParams
     overrides NAME=VALUE, as `huauv fly` runs it on the vehicle; one per worker process."""
@@ -156,10 +171,7 @@ def run_trial(policy_spec: str, scenario: str, task: str, trial_seed: int, local
 
     env = trial_env(scenario, task, localization)
     if supervisor is None:
-        key = ("policy", policy_spec)
-        if key not in _WORKER_CACHE:
-            _WORKER_CACHE[key] = load_nav_policy(policy_spec)
-        policy = _WORKER_CACHE[key]
+        policy = worker_policy(policy_spec)
 
         def fly(obs, info):
             return policy.act(obs, nav_context(env, info))
@@ -627,9 +639,7 @@ def write_suite_scenarios(suite_name: str, folder: Path, count: int | None = Non
 def _suite_trial_job(args):
     """run_trial, keeping in this process the envs of one scenario file at a time (a suite has
     a hundred of them)."""
-    scenario = args[1]
-    for k in [k for k in _WORKER_CACHE if k[0] != "policy" and k[0] != scenario]:
-        del _WORKER_CACHE[k]
+    keep_envs_of(args[1])
     return run_trial(*args)
 
 

@@ -158,9 +158,11 @@ def relabelled_copies(demonstrator: BBA | MapTeacher, states: list[tuple[np.ndar
         if imit.rotation_beams > 0:
             k = int(rng.integers(1, imit.rotation_beams + 1)) * (1 if rng.random() < 0.5 else -1)
             out.append(turned_label(demonstrator, obs, ctx, k))
-        if imit.tie_beams > 0 and side_tie(demonstrator, obs, ctx) is not None:
-            for k in (b * side for b in range(1, imit.tie_beams + 1) for side in (-1, 1)):
-                out.append(turned_label(demonstrator, obs, ctx, k))
+        if imit.tie_beams > 0:
+            near = [turned_label(demonstrator, obs, ctx, k) for k in (-1, 1)]  # the tie test's views, kept
+            if _tie_yaws(near) is not None:
+                out += near + [turned_label(demonstrator, obs, ctx, b * side)
+                               for b in range(2, imit.tie_beams + 1) for side in (-1, 1)]
     return out
 
 
@@ -178,7 +180,12 @@ def side_tie(demonstrator: BBA | MapTeacher, obs: np.ndarray,
     to the left, where it turns in place at the full rate to opposite sides there: a tie of
     sides, the step in its answer that a smooth student must rise across, not sit on (its own
     turn commits it: the side it turns to gets cheaper). None where it is no tie."""
-    yaws = [ob.scale_action(turned_label(demonstrator, obs, ctx, k)[1]).yaw_change_rad for k in (-1, 1)]
+    return _tie_yaws([turned_label(demonstrator, obs, ctx, k) for k in (-1, 1)])
+
+
+def _tie_yaws(near: list[tuple[np.ndarray, np.ndarray]]) -> tuple[float, float] | None:
+    """side_tie on the (view, label) pairs one beam to the right and one to the left."""
+    yaws = [ob.scale_action(label).yaw_change_rad for _, label in near]
     full = ob.MAX_YAW_STEP_RAD - 1e-6
     if min(abs(y) for y in yaws) >= full and yaws[0] * yaws[1] < 0:
         return yaws[0], yaws[1]
