@@ -161,3 +161,15 @@ def test_the_ties_probe_is_the_swift_probe_plus_the_tie_copies():
     assert probe == base
     for algo in ("td3-lstm", "sac-lstm"):
         config_from_dict(algo_module(algo).Config, probe[0], "probe_ties_single.toml")
+
+
+def test_the_one_beam_ties_probe_is_the_ties_probe_with_one_copy_each_way():
+    """Session 27: probe_ties1_single.toml is probe_ties_single.toml with tie_beams = 1 instead
+    of 2 and nothing else (docs/agents.md, "Ties of sides")."""
+    two = _read_config_file(str(RECIPES / "probe_ties_single.toml"))
+    one = _read_config_file(str(RECIPES / "probe_ties1_single.toml"))
+    assert _imitation(one[2], "probe_ties1_single.toml")["tie_beams"] == 1
+    assert one[2].pop("tie_beams") == 1 and two[2].pop("tie_beams") == 2
+    assert one == two
+    for algo in ("td3-lstm", "sac-lstm"):
+        config_from_dict(algo_module(algo).Config, one[0], "probe_ties1_single.toml")
