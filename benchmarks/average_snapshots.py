@@ -41,7 +41,7 @@ def average(paths: list[Path]) -> tuple[dict[str, np.ndarray], dict]:
     snaps = [read_snapshot(p) for p in paths]
     params0, meta0 = snaps[0]
     shapes0 = {k: v.shape for k, v in params0.items()}
-    for p, (params, meta) in zip(paths[1:], snaps[1:]):
+    for p, (params, meta) in zip(paths[1:], snaps[1:], strict=True):
         shapes = {k: v.shape for k, v in params.items()}
         if shapes != shapes0:
             raise ValueError(f"{p}: parameters {sorted(shapes.items())} differ from {paths[0]}'s")
