@@ -3,7 +3,7 @@ RL from scratch in env1 (binary reward, no demonstrations), and docs/results_pap
 what the commands print. Nothing on the page is typed by hand.
 
     .venv/bin/python benchmarks/paper_method.py [--trials 100] [--workers 1] [--any-commit]
-        [--policies td3-lstm-paper,sac-lstm-paper,ddpg-mlp-paper]
+        [--policies td3-lstm-paper,sac-lstm-paper,ddpg-mlp-paper,sac-mlp-paper]
 
 Runs `huauv eval --table --policies P,bba --localization ekf` into docs/results_paper/ (row JSON
 and plots; a row whose key matches is reused, as --table does), draws each policy's learning
@@ -104,6 +104,10 @@ def probe_section() -> str:
                 "huauv_stack/bundled/ddpg-mlp-paper", "--every", "250", "--upto", "1300"]
     long_table = run(long_cmd).strip()
     long_shown = " ".join([".venv/bin/python", *long_cmd[1:]])
+    full_cmd = [sys.executable, "benchmarks/critic_growth.py", "huauv_stack/bundled/sac-mlp-paper",
+                "benchmarks/paper_mlp_probe/bf16-2critics-tau0.001", "--every", "250", "--upto", "1500"]
+    full_table = run(full_cmd).strip()
+    full_shown = " ".join([".venv/bin/python", *full_cmd[1:]])
     return f"""## Why the MLP baselines' critics grow: a probe
 
 sac-mlp-paper was started with the MLP recipe (benchmarks/recipes/paper_mlp.toml) and stopped at
@@ -139,9 +143,17 @@ $ {long_shown}
 {long_table}
 ```
 
-So tau alone does not mend ddpg-mlp-paper, and it keeps the paper's tau. A full sac-mlp run with
-two critics and tau 0.001 is not yet made (one to two hours on one core); sac-mlp-paper has no
-row here for that reason.
+So tau alone does not mend ddpg-mlp-paper, and it keeps the paper's tau. sac-mlp-paper is the
+full run with both changes (benchmarks/recipes/paper_sac_mlp.toml: two critics, tau 0.001; session
+27). It was stopped twice at a checkpoint and continued with `--resume`: at
+episode 950, to try two torch threads for episodes 951-975 (no faster: 58-73 env steps a second
+against 60-72 on one), and at 975, back to one. Its actor's mean Q by episode, beside the
+350-episode probe with the same two changes:
+
+```
+$ {full_shown}
+{full_table}
+```
 """
 
 
@@ -157,7 +169,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--trials", type=int, default=100)
     ap.add_argument("--workers", type=int, default=1)
-    ap.add_argument("--policies", default="td3-lstm-paper,sac-lstm-paper,ddpg-mlp-paper")
+    ap.add_argument("--policies", default="td3-lstm-paper,sac-lstm-paper,ddpg-mlp-paper,sac-mlp-paper")
     ap.add_argument("--any-commit", action="store_true",
                     help="reuse a cached row measured at another commit (huauv eval --table --any-commit)")
     args = ap.parse_args()
