@@ -2,10 +2,14 @@
 the commands print. Nothing in the results page is typed by hand.
 
     .venv/bin/python benchmarks/results_table.py [--trials 100] [--workers 2] [--rerun]
+    .venv/bin/python benchmarks/results_table.py --training-only
 
 Runs (or collects from out/eval/<localization>/) every row for both localization modes, copies
 the plots into docs/results/, and writes the page with the exact commands, the tables, every
 row's JSON, the paper's figures beside ours and the training figures of the bundled policies.
+--training-only remakes only that last part (the learning curves and the training table) in the
+page as it stands: a newly bundled policy changes it, and the 100-trial rows it leaves alone
+would take hours to collect again without the out/eval cache.
 """
 
 from __future__ import annotations
@@ -95,6 +99,49 @@ def training_rows() -> list[str]:
     return rows + ["", "Wall times, read from the same files: " + "; ".join(notes) + "."]
 
 
+TRAINING_HEADING = "## Training of the bundled policies"
+
+
+def bundled_runs() -> list[str]:
+    return [f"bundled:{d.name}" for d in sorted(BUNDLED.iterdir()) if (d / "progress.csv").exists()]
+
+
+def draw_training_plot() -> None:
+    subprocess.run([*HUAUV, "plot-training", *bundled_runs(), "--out", str(PLOTS / "training.png"),
+                    "--title", "bundled policies: learning curves (progress.csv)"], cwd=ROOT, check=True)
+
+
+def training_section() -> list[str]:
+    """The page's training section: the learning curves and the table, up to the next heading."""
+    return [
+        TRAINING_HEADING,
+        "",
+        "Training success is the share of the last 100 training episodes that reached at least one",
+        "goal (training draws a new goal on arrival); the shipped snapshot is the one SELECTION.md",
+        "chose, so its figures are read at its episode. `huauv plot-training " + " ".join(bundled_runs()) + "`:",
+        "",
+        "![learning curves](results/training.png)",
+        "",
+        *training_rows(),
+        "",
+    ]
+
+
+def replace_training_section(page: Path) -> int:
+    """Put a fresh training section (and plot) into the page in place of its old one."""
+    if not page.exists():
+        raise SystemExit(f"{page}: no results page to update; run without --training-only first")
+    lines = page.read_text().splitlines()
+    if TRAINING_HEADING not in lines:
+        raise SystemExit(f"{page}: has no {TRAINING_HEADING!r} section to replace")
+    start = lines.index(TRAINING_HEADING)
+    end = next((i for i in range(start + 1, len(lines)) if lines[i].startswith("## ")), len(lines))
+    draw_training_plot()
+    page.write_text("\n".join([*lines[:start], *training_section(), *lines[end:]]) + "\n")
+    print(f"wrote the training section of {page} ({len(bundled_runs())} bundled runs)")
+    return 0
+
+
 def targets(rows: list[dict]) -> list[str]:
     """The issue's targets (EKF rows), each with our figure and met / not met."""
     by = {(r["scenario"], r["task"], r["policy"].split(":")[-1]): r for r in rows}
@@ -133,8 +180,12 @@ def main() -> int:
                     help="reuse cached rows made by another code commit (the table names them)")
     ap.add_argument("--localization", choices=("both", "ekf", "truth"), default="both",
                     help="which localization modes get a section (default both)")
+    ap.add_argument("--training-only", action="store_true",
+                    help="remake only the training section of docs/results.md (runs no evaluation)")
     args = ap.parse_args()
     PLOTS.mkdir(parents=True, exist_ok=True)
+    if args.training_only:
+        return replace_training_section(DOCS / "results.md")
     sections = []
     all_rows = []
     for loc in ("ekf", "truth") if args.localization == "both" else (args.localization,):
@@ -178,9 +229,7 @@ def main() -> int:
         )
     # Drawn after the rows: the plot is a tracked file, and writing it first made every row run
     # in this call record commit_modified: true.
-    bundled_runs = [f"bundled:{d.name}" for d in sorted(BUNDLED.iterdir()) if (d / "progress.csv").exists()]
-    subprocess.run([*HUAUV, "plot-training", *bundled_runs, "--out", str(PLOTS / "training.png"),
-                    "--title", "bundled policies: learning curves (progress.csv)"], cwd=ROOT, check=True)
+    draw_training_plot()
     trials = sorted({r["trials"] for r in all_rows})
     seeds = sorted({r["seed"] for r in all_rows})
     commits = sorted({f"{r.get('commit') or 'unknown'}"[:12] + (" (modified tree)" if r.get("commit_modified") else "")
@@ -237,16 +286,7 @@ def main() -> int:
         "## The paper's Table I (for comparison)",
         "",
         PAPER_ROWS,
-        "## Training of the bundled policies",
-        "",
-        "Training success is the share of the last 100 training episodes that reached at least one",
-        "goal (training draws a new goal on arrival); the shipped snapshot is the one SELECTION.md",
-        "chose, so its figures are read at its episode. `huauv plot-training " + " ".join(bundled_runs) + "`:",
-        "",
-        "![learning curves](results/training.png)",
-        "",
-        *training_rows(),
-        "",
+        *training_section(),
         *sections,
     ]
     (DOCS / "results.md").write_text("\n".join(page) + "\n")
