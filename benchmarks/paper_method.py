@@ -221,7 +221,9 @@ Row by row:
 
 {verdicts(names)}
 
-Trajectory plots and every row's JSON are in docs/results_paper/.
+Trajectory plots and every row's JSON are in docs/results_paper/. The paper's Table II for the
+LSTM agents (trained in env1, in both, in env2 only; evaluated in env2) is in
+[results_table2_paper.md](results_table2_paper.md) (`benchmarks/table2.py --method paper`).
 
 {probe_section()}
 ## Training

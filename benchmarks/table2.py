@@ -1,6 +1,7 @@
 """Reproduce the paper's Table II and write docs/results_table2.md from what the commands print.
 
-    .venv/bin/python benchmarks/table2.py [--trials 100] [--workers 2] [--rerun] [--any-commit]
+    .venv/bin/python benchmarks/table2.py [--method students|paper] [--trials 100] [--workers 2]
+        [--rerun] [--any-commit]
 
 The LSTM agents, each trained three ways and all evaluated in env2 (EKF in the loop, 100 trials
 per row, evaluation seed 0):
@@ -13,6 +14,12 @@ per row, evaluation seed 0):
 - Env2: trained in env2 only, from scratch.
 The Env1, Both and Env2 policies live in benchmarks/table2/NAME/, each with its COMMAND, train.toml,
 run_config.json, progress.csv and SELECTION.md (how its snapshot was chosen).
+
+`--method paper` makes the same table for the paper's own method (issue 16, item 1: pure RL, binary
+reward, 1500 episodes) into docs/results_table2_paper.md: Env1 is `bundled:ALGO-paper`, Both its
+training command run again and trained on in env2 for 500 episodes, Env2 the same recipe in env2
+only for 1500 (benchmarks/table2/ALGO-paper-both/ and ALGO-paper-env2/). A row whose policy is not
+trained yet is shown as such.
 """
 
 from __future__ import annotations
@@ -29,6 +36,7 @@ ROOT = Path(__file__).resolve().parents[1]
 HUAUV = [sys.executable, "-m", "huauv_stack.cli"]
 OUT = ROOT / "out" / "table2"
 POLICIES = ROOT / "benchmarks" / "table2"
+PAPER_TABLE_I_ROWS = ROOT / "docs" / "results_paper" / "ekf"  # benchmarks/paper_method.py's rows
 
 # (task, algo, trained in): (t_air, t_water, success), from the paper's Table II
 PAPER = {
@@ -47,12 +55,53 @@ PAPER = {
 }
 TRAINED = {"Env1": "benchmarks/table2/{algo}-env1/policy.npz", "Both": "benchmarks/table2/{algo}-both/policy.npz",
            "Env2": "benchmarks/table2/{algo}-env2/policy.npz"}
+TRAINED_PAPER = {"Env1": "bundled:{algo}-paper", "Both": "benchmarks/table2/{algo}-paper-both/policy.npz",
+                 "Env2": "benchmarks/table2/{algo}-paper-env2/policy.npz"}
+
+STUDENTS_TEXT = [
+    "Env1: the students of `bba-glide-late` that were bundled until session 14, which never saw",
+    "env2 (benchmarks/table2/NAME-env1/; the bundled policies are now the students of",
+    "`bba-glide-squeeze`, docs/agents.md, and their env2 rows are in [results.md](results.md)).",
+    "The whole table is one teacher's: Both and Env2 were taught by `bba-glide-late` too.",
+    "Both: the Env1 policy's training command run again (same recipe and seed; the shipped run",
+    "folder was not kept, and a rerun",
+    "on another CPU is not bit-identical: docs/agents.md), then continued in env2 (`huauv train",
+    "--init`, from the run's end). Env2: trained in env2 only. The recipes (the same imitation",
+    "recipe, with bba-glide-late, docs/agents.md) are in each policy's train.toml.",
+    "Both and Env2 have, by construction, seen env2 in training: they measure",
+    "how much training in the test scenario adds, not generalization.",
+]
+PAPER_TEXT = [
+    "The paper's own method (issue 16, item 1; docs/results_paper.md): pure RL from scratch, the",
+    "binary reward, one gradient step per env step, training goals within 3 m (the -paper train.toml).",
+    "Env1: `bundled:ALGO-paper`, trained 1500 episodes in env1. Both: the Env1 policy's training",
+    "command run again (same recipe and seed; the shipped run folder was not kept, and a rerun at",
+    "another commit is not bit-identical), then 500 more episodes in env2 (`huauv train --init`,",
+    "from the run's end), as the paper's \"500 more episodes in the second environment\". Env2: the",
+    "same recipe in env2 only, 1500 episodes. Both and Env2 are chosen as the Env1 policy was, among",
+    "their last snapshots in their own training scenario (env2), at evaluation seed 1",
+    "(SELECTION.md beside each). Both and Env2 have seen env2 in training: they measure how much",
+    "training in the test scenario adds, not generalization. A row marked (no policy) is not",
+    "trained yet.",
+]
+METHODS = {
+    # method: (policy of each row, cache folder, page, the page's explanation, run folders' suffix)
+    "students": (TRAINED, OUT, "results_table2.md", STUDENTS_TEXT, ""),
+    "paper": (TRAINED_PAPER, ROOT / "out" / "table2_paper", "results_table2_paper.md", PAPER_TEXT, "-paper"),
+}
+
+
+def row_file(task: str, algo: str, trained: str, method: str) -> Path:
+    """Where a row's JSON is cached (its plot beside it, .png)."""
+    if method == "paper" and trained == "Env1":  # the same row as Table I's env2 row: one file for both
+        return PAPER_TABLE_I_ROWS / f"env2_{task}_{algo}-paper.json"
+    return METHODS[method][1] / f"{task}_{algo}_{trained}.json"
 
 
 def row(task: str, algo: str, trained: str, trials: int, workers: int, rerun: bool,
-        any_commit: bool = False) -> tuple[dict | None, str]:
-    policy = TRAINED[trained].format(algo=algo)
-    out = OUT / f"{task}_{algo}_{trained}.json"
+        any_commit: bool = False, method: str = "students") -> tuple[dict | None, str]:
+    policy = METHODS[method][0][trained].format(algo=algo)
+    out = row_file(task, algo, trained, method)
     cmd = ["eval", "--policy", policy, "--scenario", "env2", "--task", task, "--trials", str(trials),
            "--workers", str(workers), "--localization", "ekf", "--json", str(out.relative_to(ROOT)),
            "--plot", str(out.with_suffix(".png").relative_to(ROOT))]
@@ -67,7 +116,7 @@ def row(task: str, algo: str, trained: str, trials: int, workers: int, rerun: bo
                              row_key(policy, "env2", task, trials, 0, "ekf"), any_commit=any_commit)
     if rerun or stale:
         print(f"{task} {algo} {trained}: running ({'--rerun' if rerun else '; '.join(stale)})", flush=True)
-        OUT.mkdir(parents=True, exist_ok=True)
+        out.parent.mkdir(parents=True, exist_ok=True)
         subprocess.run([*HUAUV, *cmd], cwd=ROOT, check=True, capture_output=True, text=True)
     return json.loads(out.read_text()), shown
 
@@ -93,7 +142,13 @@ def main() -> int:
     ap.add_argument("--rerun", action="store_true")
     ap.add_argument("--any-commit", action="store_true",
                     help="reuse a cached row made at another commit (it keeps its own commit in its JSON)")
+    ap.add_argument("--method", choices=tuple(METHODS), default="students",
+                    help="students: the imitation recipe's (docs/results_table2.md); paper: pure RL, the "
+                         "paper's method (docs/results_table2_paper.md)")
     args = ap.parse_args()
+    _, _, page_name, text, suffix = METHODS[args.method]
+    names = [f"{a}{suffix}-{t}" for t in ("both", "env2") for a in ("td3-lstm", "sac-lstm")]
+    prefix = "table2_paper" if args.method == "paper" else "table2"
     t0 = time.perf_counter()
     lines = ["| Test (env2) | trained in | ours t_air (s) | ours t_water (s) | ours | paper t_air (s) | "
              "paper t_water (s) | paper |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
@@ -101,7 +156,8 @@ def main() -> int:
     for task in ("air-water", "water-air"):
         for trained in ("Env1", "Both", "Env2"):
             for algo in ("td3-lstm", "sac-lstm"):
-                r, shown = row(task, algo, trained, args.trials, args.workers, args.rerun, args.any_commit)
+                r, shown = row(task, algo, trained, args.trials, args.workers, args.rerun, args.any_commit,
+                               args.method)
                 cmds.append(shown)
                 pa, pw, ps = PAPER[(task, algo, trained)]
                 short = "A-W" if task == "air-water" else "W-A"
@@ -111,11 +167,10 @@ def main() -> int:
                 rows.append(r)
                 lines.append(f"| {short} {algo} | {trained} | {fmt(r['t_air_mean'], r['t_air_std'])} | "
                              f"{fmt(r['t_water_mean'], r['t_water_std'])} | {r['successes']} | {pa} | {pw} | {ps} |")
-    trained_runs = [str(POLICIES / n) for n in ("td3-lstm-both", "sac-lstm-both", "td3-lstm-env2", "sac-lstm-env2")
-                    if (POLICIES / n / "progress.csv").exists()]
+    trained_runs = [str(POLICIES / n) for n in names if (POLICIES / n / "progress.csv").exists()]
     if trained_runs:
         (ROOT / "docs" / "results").mkdir(parents=True, exist_ok=True)
-        subprocess.run([*HUAUV, "plot-training", *trained_runs, "--out", "docs/results/table2_training.png",
+        subprocess.run([*HUAUV, "plot-training", *trained_runs, "--out", f"docs/results/{prefix}_training.png",
                         "--title", "Table II policies: learning curves (progress.csv)"], cwd=ROOT, check=True)
     import shutil
 
@@ -123,31 +178,23 @@ def main() -> int:
     for task in ("air-water", "water-air"):
         for trained in ("Env1", "Both", "Env2"):
             for algo in ("td3-lstm", "sac-lstm"):
-                png = OUT / f"{task}_{algo}_{trained}.png"
+                png = row_file(task, algo, trained, args.method).with_suffix(".png")
                 if png.exists():
                     (ROOT / "docs" / "results").mkdir(parents=True, exist_ok=True)
-                    shutil.copy(png, ROOT / "docs" / "results" / f"table2_{png.name}")
-                    plots.append(f"![{task} {algo} trained in {trained}](results/table2_{png.name})")
+                    name = f"{prefix}_{task}_{algo}_{trained}.png"
+                    shutil.copy(png, ROOT / "docs" / "results" / name)
+                    plots.append(f"![{task} {algo} trained in {trained}](results/{name})")
     page = [
         "# Results: the paper's Table II, reproduced",
         "",
-        f"Generated by `.venv/bin/python benchmarks/table2.py{' --any-commit' if args.any_commit else ''}` "
+        "Generated by `.venv/bin/python benchmarks/table2.py"
+        f"{' --method paper' if args.method == 'paper' else ''}{' --any-commit' if args.any_commit else ''}` "
         "(it runs the commands below and writes this page). Every row is evaluated in env2, "
         f"{' or '.join(str(t) for t in sorted({r['trials'] for r in rows}))} trials, EKF in the loop, "
         "evaluation seed 0; a cached row is rerun when its key (commit, policy sha256, trials, ...) differs"
         f"{' in anything but the commit' if args.any_commit else ''}. Rows ran at commit "
         f"{', '.join(sorted({str(r.get('commit'))[:12] for r in rows}))} (each row's JSON has its commit).",
-        "Env1: the students of `bba-glide-late` that were bundled until session 14, which never saw",
-        "env2 (benchmarks/table2/NAME-env1/; the bundled policies are now the students of",
-        "`bba-glide-squeeze`, docs/agents.md, and their env2 rows are in [results.md](results.md)).",
-        "The whole table is one teacher's: Both and Env2 were taught by `bba-glide-late` too.",
-        "Both: the Env1 policy's training command run again (same recipe and seed; the shipped run",
-        "folder was not kept, and a rerun",
-        "on another CPU is not bit-identical: docs/agents.md), then continued in env2 (`huauv train",
-        "--init`, from the run's end). Env2: trained in env2 only. The recipes (the same imitation",
-        "recipe, with bba-glide-late, docs/agents.md) are in each policy's train.toml.",
-        "Both and Env2 have, by construction, seen env2 in training: they measure",
-        "how much training in the test scenario adds, not generalization.",
+        *text,
         "",
         *lines,
         "",
@@ -155,11 +202,10 @@ def main() -> int:
         "",
         "## Training",
         "",
-        "![learning curves](results/table2_training.png)",
-        "",
+        *([f"![learning curves](results/{prefix}_training.png)", ""] if trained_runs else []),
         "| policy | command | episodes | env steps | wall (s) |",
         "| --- | --- | --- | --- | --- |",
-        *[training_line(n) for n in ("td3-lstm-both", "sac-lstm-both", "td3-lstm-env2", "sac-lstm-env2")],
+        *[training_line(n) for n in names],
         "",
         "## Trajectories (green: success, red: collision, orange: timeout)",
         "",
@@ -179,9 +225,9 @@ def main() -> int:
         "</details>",
         "",
     ]
-    (ROOT / "docs" / "results_table2.md").write_text("\n".join(page))
+    (ROOT / "docs" / page_name).write_text("\n".join(page))
     print("\n".join(lines))
-    print(f"wrote {ROOT / 'docs' / 'results_table2.md'}")
+    print(f"wrote {ROOT / 'docs' / page_name}")
     return 0
 
 
