@@ -17,7 +17,6 @@ different architectures or runs are refused.
 from __future__ import annotations
 
 import argparse
-import json
 import shutil
 import sys
 from pathlib import Path
@@ -27,18 +26,14 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-
-def read_snapshot(path: Path) -> tuple[dict[str, np.ndarray], dict]:
-    with np.load(path, allow_pickle=False) as z:
-        meta = json.loads(bytes(z["meta"]).decode())
-        return {k[2:]: z[k].astype(np.float64) for k in z.files if k.startswith("p/")}, meta
+from huauv_stack.companion.policy import read_policy_file  # noqa: E402
 
 
 def average(paths: list[Path]) -> tuple[dict[str, np.ndarray], dict]:
     """(mean parameters, meta) over policy files of one architecture; meta is the last file's."""
     if not paths:
         raise ValueError("no snapshots to average")
-    snaps = [read_snapshot(p) for p in paths]
+    snaps = [read_policy_file(p) for p in paths]
     params0, meta0 = snaps[0]
     shapes0 = {k: v.shape for k, v in params0.items()}
     for p, (params, meta) in zip(paths[1:], snaps[1:], strict=True):
@@ -50,7 +45,7 @@ def average(paths: list[Path]) -> tuple[dict[str, np.ndarray], dict]:
                 raise ValueError(f"{p}: meta {key!r} {meta.get(key)!r} differs from {paths[0]}'s {meta0.get(key)!r}")
         if meta.get("run", {}).get("seed") != meta0.get("run", {}).get("seed"):
             raise ValueError(f"{p}: from another run (seed {meta.get('run', {}).get('seed')}) than {paths[0]}")
-    mean = {k: np.mean([s[0][k] for s in snaps], axis=0).astype(np.float32) for k in params0}
+    mean = {k: np.mean([s[0][k].astype(np.float64) for s in snaps], axis=0).astype(np.float32) for k in params0}
     meta = dict(snaps[-1][1])
     meta.pop("format", None)
     meta["averaged_from"] = [str(p) for p in paths]

@@ -30,6 +30,7 @@ import json
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -84,10 +85,22 @@ PAPER_TEXT = [
     "training in the test scenario adds, not generalization. A row marked (no policy) is not",
     "trained yet.",
 ]
+@dataclass(frozen=True)
+class Method:
+    """How one page of the table is made."""
+
+    policies: dict[str, str]  # trained-in -> policy spec, with {algo}
+    cache: Path  # where each row's JSON and plot are kept
+    page: str  # docs/PAGE
+    text: list[str]  # the page's explanation
+    plot_prefix: str  # its plots are docs/results/PREFIX_*.png
+    run_suffix: str  # its Both and Env2 policies are benchmarks/table2/ALGO{run_suffix}-both and -env2
+
+
 METHODS = {
-    # method: (policy of each row, cache folder, page, the page's explanation, run folders' suffix)
-    "students": (TRAINED, OUT, "results_table2.md", STUDENTS_TEXT, ""),
-    "paper": (TRAINED_PAPER, ROOT / "out" / "table2_paper", "results_table2_paper.md", PAPER_TEXT, "-paper"),
+    "students": Method(TRAINED, OUT, "results_table2.md", STUDENTS_TEXT, "table2", ""),
+    "paper": Method(TRAINED_PAPER, ROOT / "out" / "table2_paper", "results_table2_paper.md", PAPER_TEXT,
+                    "table2_paper", "-paper"),
 }
 
 
@@ -95,12 +108,12 @@ def row_file(task: str, algo: str, trained: str, method: str) -> Path:
     """Where a row's JSON is cached (its plot beside it, .png)."""
     if method == "paper" and trained == "Env1":  # the same row as Table I's env2 row: one file for both
         return PAPER_TABLE_I_ROWS / f"env2_{task}_{algo}-paper.json"
-    return METHODS[method][1] / f"{task}_{algo}_{trained}.json"
+    return METHODS[method].cache / f"{task}_{algo}_{trained}.json"
 
 
 def row(task: str, algo: str, trained: str, trials: int, workers: int, rerun: bool,
         any_commit: bool = False, method: str = "students") -> tuple[dict | None, str]:
-    policy = METHODS[method][0][trained].format(algo=algo)
+    policy = METHODS[method].policies[trained].format(algo=algo)
     out = row_file(task, algo, trained, method)
     cmd = ["eval", "--policy", policy, "--scenario", "env2", "--task", task, "--trials", str(trials),
            "--workers", str(workers), "--localization", "ekf", "--json", str(out.relative_to(ROOT)),
@@ -146,9 +159,9 @@ def main() -> int:
                     help="students: the imitation recipe's (docs/results_table2.md); paper: pure RL, the "
                          "paper's method (docs/results_table2_paper.md)")
     args = ap.parse_args()
-    _, _, page_name, text, suffix = METHODS[args.method]
-    names = [f"{a}{suffix}-{t}" for t in ("both", "env2") for a in ("td3-lstm", "sac-lstm")]
-    prefix = "table2_paper" if args.method == "paper" else "table2"
+    method = METHODS[args.method]
+    names = [f"{a}{method.run_suffix}-{t}" for t in ("both", "env2") for a in ("td3-lstm", "sac-lstm")]
+    prefix = method.plot_prefix
     t0 = time.perf_counter()
     lines = ["| Test (env2) | trained in | ours t_air (s) | ours t_water (s) | ours | paper t_air (s) | "
              "paper t_water (s) | paper |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
@@ -194,11 +207,11 @@ def main() -> int:
         "evaluation seed 0; a cached row is rerun when its key (commit, policy sha256, trials, ...) differs"
         f"{' in anything but the commit' if args.any_commit else ''}. Rows ran at commit "
         f"{', '.join(sorted({str(r.get('commit'))[:12] for r in rows}))} (each row's JSON has its commit).",
-        *text,
+        *method.text,
         "",
         *lines,
         "",
-        f"({time.perf_counter() - t0:.0f} s wall for the rows not already in out/table2)",
+        f"({time.perf_counter() - t0:.0f} s wall for the rows not already in {method.cache.relative_to(ROOT)})",
         "",
         "## Training",
         "",
@@ -225,9 +238,9 @@ def main() -> int:
         "</details>",
         "",
     ]
-    (ROOT / "docs" / page_name).write_text("\n".join(page))
+    (ROOT / "docs" / method.page).write_text("\n".join(page))
     print("\n".join(lines))
-    print(f"wrote {ROOT / 'docs' / page_name}")
+    print(f"wrote {ROOT / 'docs' / method.page}")
     return 0
 
 

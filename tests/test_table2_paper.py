@@ -2,6 +2,7 @@
 env2 rows of the bundled -paper policies (one file for both tables), and a Both or Env2 policy not
 trained yet is a row marked as such, not an error or a made-up row."""
 
+import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -23,8 +24,8 @@ def test_the_env1_rows_of_the_paper_method_are_table_i_env2_rows_of_the_bundled_
 
 def test_an_untrained_row_is_reported_as_missing(monkeypatch):
     missing = "benchmarks/table2/{algo}-not-trained/policy.npz"
-    monkeypatch.setitem(table2.METHODS, "paper", (
-        {**table2.TRAINED_PAPER, "Env2": missing}, ROOT / "out" / "not-made", "unused.md", [], "-paper"))
+    monkeypatch.setitem(table2.METHODS, "paper", dataclasses.replace(
+        table2.METHODS["paper"], policies={**table2.TRAINED_PAPER, "Env2": missing}, cache=ROOT / "out" / "not-made"))
     r, shown = table2.row("air-water", "sac-lstm", "Env2", 100, 1, False, method="paper")
     assert r is None and "sac-lstm-not-trained/policy.npz --scenario env2 --task air-water" in shown
     assert not (ROOT / "out" / "not-made").exists()  # nothing flown, nothing written

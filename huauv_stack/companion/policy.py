@@ -84,6 +84,17 @@ class Policy:
         return np.tanh(x @ w + b).astype(np.float32)
 
 
+def read_policy_file(path: str | os.PathLike) -> tuple[dict[str, np.ndarray], dict]:
+    """(parameters as stored, meta) of a .npz policy file; ValueError naming it if it is not one."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            meta = json.loads(bytes(z["meta"]).decode())
+            params = {k[2:]: z[k] for k in z.files if k.startswith("p/")}
+    except (OSError, ValueError, KeyError) as err:
+        raise ValueError(f"{path}: not a policy file ({err})") from None
+    return params, meta
+
+
 def load_policy(path: str | os.PathLike) -> Policy:
     """A policy from a .npz policy file or a training run folder (its policy.npz)."""
     p = Path(path)
@@ -91,10 +102,4 @@ def load_policy(path: str | os.PathLike) -> Policy:
         p = p / POLICY_FILE
     if not p.exists():
         raise FileNotFoundError(f"{path}: no policy file (expected a .npz or a run folder with {POLICY_FILE})")
-    try:
-        with np.load(p, allow_pickle=False) as z:
-            meta = json.loads(bytes(z["meta"]).decode())
-            params = {k[2:]: z[k] for k in z.files if k.startswith("p/")}
-    except (OSError, ValueError, KeyError) as err:
-        raise ValueError(f"{p}: not a policy file ({err})") from None
-    return Policy(params, meta)
+    return Policy(*read_policy_file(p))

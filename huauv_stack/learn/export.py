@@ -30,14 +30,13 @@ TOLERANCE = 1e-5
 
 
 def _read_npz(path: Path) -> tuple[dict[str, np.ndarray], dict]:
-    from huauv_stack.companion.policy import FORMAT
+    from huauv_stack.companion.policy import FORMAT, read_policy_file
 
     try:
-        with np.load(path, allow_pickle=False) as z:
-            meta = json.loads(bytes(z["meta"]).decode())
-            params = {k[2:]: np.asarray(z[k], np.float32) for k in z.files if k.startswith("p/")}
-    except (OSError, ValueError, KeyError) as err:
-        raise UserError(f"--policy {path}: not a policy file ({err})") from None
+        stored, meta = read_policy_file(path)
+    except ValueError as err:
+        raise UserError(f"--policy {err}") from None
+    params = {k: np.asarray(v, np.float32) for k, v in stored.items()}
     if meta.get("format") != FORMAT:
         raise UserError(f"--policy {path}: not a {FORMAT} policy (format {meta.get('format')!r})")
     return params, meta
