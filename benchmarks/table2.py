@@ -71,6 +71,8 @@ STUDENTS_TEXT = [
     "recipe, with bba-glide-late, docs/agents.md) are in each policy's train.toml.",
     "Both and Env2 have, by construction, seen env2 in training: they measure",
     "how much training in the test scenario adds, not generalization.",
+    "The same table for the paper's own method (pure RL, binary reward, no teacher):",
+    "[results_table2_paper.md](results_table2_paper.md).",
 ]
 PAPER_TEXT = [
     "The paper's own method (issue 16, item 1; docs/results_paper.md): pure RL from scratch, the",
