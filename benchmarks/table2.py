@@ -140,6 +140,14 @@ def fmt(m, s) -> str:
     return "-" if m is None else f"{m:.2f} +- {s:.2f}"
 
 
+def misses_line(short: str, algo: str, trained: str, r: dict) -> str:
+    """One row's missed trials by what ended them (the row JSON's `misses`), for the page's table."""
+    from huauv_stack.learn.evaluation import format_misses
+
+    missed = r["trials"] - r["successes"]
+    return f"| {short} {algo} | {trained} | {missed} | {format_misses(r.get('misses') or {})} |"
+
+
 def training_line(name: str) -> str:
     d = POLICIES / name
     if not (d / "progress.csv").exists():
@@ -168,6 +176,7 @@ def main() -> int:
     lines = ["| Test (env2) | trained in | ours t_air (s) | ours t_water (s) | ours | paper t_air (s) | "
              "paper t_water (s) | paper |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     cmds, rows = [], []
+    miss_lines = ["| Test (env2) | trained in | missed | what ended them |", "| --- | --- | --- | --- |"]
     for task in ("air-water", "water-air"):
         for trained in ("Env1", "Both", "Env2"):
             for algo in ("td3-lstm", "sac-lstm"):
@@ -180,6 +189,7 @@ def main() -> int:
                     lines.append(f"| {short} {algo} | {trained} | (no policy) | | | {pa} | {pw} | {ps} |")
                     continue
                 rows.append(r)
+                miss_lines.append(misses_line(short, algo, trained, r))
                 lines.append(f"| {short} {algo} | {trained} | {fmt(r['t_air_mean'], r['t_air_std'])} | "
                              f"{fmt(r['t_water_mean'], r['t_water_std'])} | {r['successes']} | {pa} | {pw} | {ps} |")
     trained_runs = [str(POLICIES / n) for n in names if (POLICIES / n / "progress.csv").exists()]
@@ -214,6 +224,14 @@ def main() -> int:
         *lines,
         "",
         f"({time.perf_counter() - t0:.0f} s wall for the rows not already in {method.cache.relative_to(ROOT)})",
+        "",
+        "## Misses",
+        "",
+        "Every missed trial of each row by what ended it (docs/design.md, the row's `misses`; \"outside",
+        "the ring's plane\": a contact with a structure the range sensor did not see, above or below the",
+        "LIDAR ring in air, outside the sonar's cone under water). The trajectories below show where.",
+        "",
+        *miss_lines,
         "",
         "## Training",
         "",

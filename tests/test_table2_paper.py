@@ -31,3 +31,11 @@ def test_an_untrained_row_is_reported_as_missing(monkeypatch):
     assert not (ROOT / "out" / "not-made").exists()  # nothing flown, nothing written
     # the students' table keeps its own files
     assert table2.row_file("air-water", "sac-lstm", "Env2", "students") == table2.OUT / "air-water_sac-lstm_Env2.json"
+
+
+def test_a_rows_misses_are_listed_by_what_ended_them():
+    r = {"trials": 100, "successes": 44, "misses": {"contact (sonar), moving forward": 50, "time-out": 6}}
+    assert table2.misses_line("A-W", "sac-lstm", "Both", r) == (
+        "| A-W sac-lstm | Both | 56 | 50 contact (sonar), moving forward; 6 time-out |")
+    # a row cached before the field, or one with no misses, says so
+    assert table2.misses_line("W-A", "td3-lstm", "Env1", {"trials": 100, "successes": 100}).endswith("| 0 | none |")
