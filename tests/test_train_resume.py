@@ -100,3 +100,21 @@ def test_kill_9_then_resume_continues_with_nothing_lost(tmp_path):
     assert r.returncode == 0, r.stderr[-2000:]
     assert rows == progress(ref)
     assert_same_learner(final, torch_load(ref / "checkpoint.pt"))
+
+
+def test_resume_keeps_the_saved_runs_tensorboard_and_threads(tmp_path):
+    (tmp_path / "c.toml").write_text("start_steps = 30\nbatch_size = 16\nbuffer_size = 3000\n[env]\nmax_steps = 15\n")
+    out = tmp_path / "quiet"
+    base = [sys.executable, "-m", "huauv_stack.cli", "train", "--algo", "td3-lstm", "--episodes", "6", "--out",
+            str(out), "--seed", "1", "--checkpoint-every", "3", "--config", str(tmp_path / "c.toml"), "--no-progress"]
+    r = subprocess.run([*base, "--no-tensorboard"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert not (out / "tb").exists()
+    # resumed without the flag: a run made without events gets none from its checkpoint on either
+    r = subprocess.run([sys.executable, "-m", "huauv_stack.cli", "train", "--out", str(out), "--resume",
+                        "--no-progress"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert not (out / "tb").exists()
+    r = subprocess.run([sys.executable, "-m", "huauv_stack.cli", "train", "--out", str(out), "--resume",
+                        "--threads", "2"], capture_output=True, text=True, timeout=120)
+    assert r.returncode != 0 and "--threads 2 differs from the saved run's 1" in r.stderr

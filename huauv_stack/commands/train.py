@@ -43,7 +43,7 @@ def add_parser(sub) -> None:
     p.add_argument("--demos", type=int, help="demonstrator (BBA) episodes to prefill the replay buffer (default 0)")
     p.add_argument("--init", metavar="RUN", help="start from another run's learner (its folder or checkpoint.pt): "
                    "fine-tuning, e.g. in a second scenario")
-    p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    p.add_argument("--threads", type=int, help="torch threads (default 1; on --resume, the saved run's)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-tensorboard", action="store_true", help="no TensorBoard event files")
     p.set_defaults(func=run)
@@ -172,6 +172,27 @@ def build_spec(args):
                    demos=args.demos or 0, imitation=imitation, init=args.init or "")
 
 
+def _saved_flag(argv: list[str], flag: str) -> str | None:
+    """The value after `flag` in a saved run's argv, or None."""
+    return argv[argv.index(flag) + 1] if flag in argv[:-1] else None
+
+
+def io_flags(args, out: str) -> tuple[bool, int]:
+    """(tensorboard, torch threads) for the run in `out`. A resumed run keeps the saved run's: events
+    from its checkpoint on only would read as a whole run's, and torch's CPU sums follow the thread
+    count, so other threads would not continue the run that was started."""
+    from huauv_stack.learn.trainer import CONFIG, read_spec
+
+    if not (args.resume and (Path(out) / CONFIG).exists()):
+        return not args.no_tensorboard, args.threads or 1
+    argv = [str(a) for a in read_spec(out).get("argv") or []]
+    saved_threads = int(_saved_flag(argv, "--threads") or 1)
+    if args.threads is not None and args.threads != saved_threads:
+        raise UserError(f"--resume: --threads {args.threads} differs from the saved run's {saved_threads} in "
+                        f"{Path(out) / CONFIG} (torch's sums follow the thread count)")
+    return not (args.no_tensorboard or "--no-tensorboard" in argv), saved_threads
+
+
 def _train_one(spec, out: str, resume: bool, progress: bool, tensorboard: bool, threads: int, argv) -> dict:
     import torch
 
@@ -196,7 +217,8 @@ def run(args) -> int:
     if args.ray:
         raise UserError("--ray needs --seeds (e.g. --seeds 0,1,2)")
     spec = build_spec(args)
-    r = _train_one(spec, args.out, args.resume, not args.no_progress, not args.no_tensorboard, args.threads, sys.argv)
+    tensorboard, threads = io_flags(args, args.out)
+    r = _train_one(spec, args.out, args.resume, not args.no_progress, tensorboard, threads, sys.argv)
     print(_summary(r, spec.algo, spec.seed))
     return 0
 
@@ -213,13 +235,13 @@ def _run_seeds(args) -> int:
     jobs = []
     for s in seeds:
         a = type(args)(**{**vars(args), "seed": s, "seeds": None, "out": str(Path(args.out) / f"seed_{s}")})
-        jobs.append((build_spec(a), a.out))
+        jobs.append((build_spec(a), a.out, io_flags(a, a.out)))
     if args.ray:
         results = _run_ray(args, jobs)
     else:
-        results = [_train_one(spec, o, args.resume, not args.no_progress, not args.no_tensorboard, args.threads,
-                              sys.argv) for spec, o in jobs]
-    for (spec, _), r in zip(jobs, results, strict=True):
+        results = [_train_one(spec, o, args.resume, not args.no_progress, tb, threads, sys.argv)
+                   for spec, o, (tb, threads) in jobs]
+    for (spec, _, _), r in zip(jobs, results, strict=True):
         print(_summary(r, spec.algo, spec.seed))
     return 0
 
@@ -233,6 +255,5 @@ def _run_ray(args, jobs) -> list[dict]:
     if not ray.is_initialized():
         ray.init(address=None if args.ray == "local" else args.ray, include_dashboard=False, log_to_driver=False)
     remote = ray.remote(num_cpus=1)(_train_one)
-    refs = [remote.remote(spec, o, args.resume, False, not args.no_tensorboard, args.threads, sys.argv)
-            for spec, o in jobs]
+    refs = [remote.remote(spec, o, args.resume, False, tb, threads, sys.argv) for spec, o, (tb, threads) in jobs]
     return ray.get(refs)
