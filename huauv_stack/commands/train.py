@@ -13,6 +13,7 @@ huauv_stack/learn/imitation.py). The run folder's config.json records all of it.
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 from pathlib import Path
@@ -172,9 +173,14 @@ def build_spec(args):
                    demos=args.demos or 0, imitation=imitation, init=args.init or "")
 
 
-def _saved_flag(argv: list[str], flag: str) -> str | None:
-    """The value after `flag` in a saved run's argv, or None."""
-    return argv[argv.index(flag) + 1] if flag in argv[:-1] else None
+def _saved_args(argv: list[str]) -> argparse.Namespace:
+    """A saved run's command line (config.json's argv: program, "train", flags) read by this
+    command's own parser, so every spelling argparse accepts (`--threads=2`, abbreviations) counts."""
+    parser = argparse.ArgumentParser(add_help=False)
+    add_parser(parser.add_subparsers(dest="command"))
+    if argv[1:2] != ["train"]:  # a run made from the Python API saves no command line
+        return argparse.Namespace(threads=None, no_tensorboard=False)
+    return parser.parse_known_args(argv[1:])[0]
 
 
 def io_flags(args, out: str) -> tuple[bool, int]:
@@ -185,12 +191,12 @@ def io_flags(args, out: str) -> tuple[bool, int]:
 
     if not (args.resume and (Path(out) / CONFIG).exists()):
         return not args.no_tensorboard, args.threads or 1
-    argv = [str(a) for a in read_spec(out).get("argv") or []]
-    saved_threads = int(_saved_flag(argv, "--threads") or 1)
+    saved = _saved_args([str(a) for a in read_spec(out).get("argv") or []])
+    saved_threads = saved.threads or 1
     if args.threads is not None and args.threads != saved_threads:
         raise UserError(f"--resume: --threads {args.threads} differs from the saved run's {saved_threads} in "
                         f"{Path(out) / CONFIG} (torch's sums follow the thread count)")
-    return not (args.no_tensorboard or "--no-tensorboard" in argv), saved_threads
+    return not (args.no_tensorboard or saved.no_tensorboard), saved_threads
 
 
 def _train_one(spec, out: str, resume: bool, progress: bool, tensorboard: bool, threads: int, argv) -> dict:
