@@ -96,14 +96,17 @@ class Method:
     cache: Path  # where each row's JSON and plot are kept
     page: str  # docs/PAGE
     text: list[str]  # the page's explanation
-    plot_prefix: str  # its plots are docs/results/PREFIX_*.png
     run_suffix: str  # its Both and Env2 policies are benchmarks/table2/ALGO{run_suffix}-both and -env2
+
+    @property
+    def plot_prefix(self) -> str:
+        """Its plots are docs/results/PREFIX_*.png, PREFIX the page's name (results_PREFIX.md)."""
+        return self.page.removeprefix("results_").removesuffix(".md")
 
 
 METHODS = {
-    "students": Method(TRAINED, OUT, "results_table2.md", STUDENTS_TEXT, "table2", ""),
-    "paper": Method(TRAINED_PAPER, ROOT / "out" / "table2_paper", "results_table2_paper.md", PAPER_TEXT,
-                    "table2_paper", "-paper"),
+    "students": Method(TRAINED, OUT, "results_table2.md", STUDENTS_TEXT, ""),
+    "paper": Method(TRAINED_PAPER, ROOT / "out" / "table2_paper", "results_table2_paper.md", PAPER_TEXT, "-paper"),
 }
 
 
@@ -172,7 +175,6 @@ def main() -> int:
     args = ap.parse_args()
     method = METHODS[args.method]
     names = [f"{a}{method.run_suffix}-{t}" for t in ("both", "env2") for a in ("td3-lstm", "sac-lstm")]
-    prefix = method.plot_prefix
     t0 = time.perf_counter()
     lines = ["| Test (env2) | trained in | ours t_air (s) | ours t_water (s) | ours | paper t_air (s) | "
              "paper t_water (s) | paper |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
@@ -196,7 +198,8 @@ def main() -> int:
     trained_runs = [str(POLICIES / n) for n in names if (POLICIES / n / "progress.csv").exists()]
     if trained_runs:
         (ROOT / "docs" / "results").mkdir(parents=True, exist_ok=True)
-        subprocess.run([*HUAUV, "plot-training", *trained_runs, "--out", f"docs/results/{prefix}_training.png",
+        subprocess.run([*HUAUV, "plot-training", *trained_runs, "--out",
+                        f"docs/results/{method.plot_prefix}_training.png",
                         "--title", "Table II policies: learning curves (progress.csv)"], cwd=ROOT, check=True)
     import shutil
 
@@ -207,7 +210,7 @@ def main() -> int:
                 png = row_file(task, algo, trained, args.method).with_suffix(".png")
                 if png.exists():
                     (ROOT / "docs" / "results").mkdir(parents=True, exist_ok=True)
-                    name = f"{prefix}_{task}_{algo}_{trained}.png"
+                    name = f"{method.plot_prefix}_{task}_{algo}_{trained}.png"
                     shutil.copy(png, ROOT / "docs" / "results" / name)
                     plots.append(f"![{task} {algo} trained in {trained}](results/{name})")
     page = [
@@ -236,7 +239,7 @@ def main() -> int:
         "",
         "## Training",
         "",
-        *([f"![learning curves](results/{prefix}_training.png)", ""] if trained_runs else []),
+        *([f"![learning curves](results/{method.plot_prefix}_training.png)", ""] if trained_runs else []),
         "| policy | command | episodes | env steps | wall (s) |",
         "| --- | --- | --- | --- | --- |",
         *[training_line(n) for n in names],
